@@ -1,0 +1,16 @@
+"""Shadow Hand environments: the base env with named observations and ``make_env``."""
+
+from torchhand.envs.base import HandEnv, hand_of, make_base_env
+from torchhand.envs.model import HandModel, hand_model
+from torchhand.envs.reset import ResetOptions
+
+
+def __getattr__(name):
+    # make_env imports the tasks and transforms, which import torchhand.envs: load it lazily.
+    if name == "make_env":
+        from torchhand.envs.make import make_env
+
+        return make_env
+    raise AttributeError(name)
+
+__all__ = ["HandEnv", "HandModel", "ResetOptions", "hand_model", "hand_of", "make_base_env", "make_env"]

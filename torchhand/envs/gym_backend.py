@@ -1,0 +1,151 @@
+"""The ``"gym"`` backend: gymnasium-robotics ``HandManipulate*TouchSensors-v1`` through TorchRL.
+
+The gymnasium-robotics env class is used as registered (same kwargs as its id), with one change:
+its ``_reset_sim`` is replaced by :func:`torchhand.envs.reset.reset_sim`, because the thesis's
+initial-pose randomization and wrist option differ from what gymnasium-robotics draws. TorchRL's
+``GymWrapper`` turns it into an ``EnvBase`` and :class:`HandObservation` splits its 153-D vector
+into named float32 keys.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs import EnvBase, GymWrapper, Transform
+
+from torchhand import keys
+from torchhand.envs.constants import OBJECTS, TOUCH_MODES
+from torchhand.envs.model import HandModel, import_gymnasium_robotics
+from torchhand.envs.reset import ResetOptions, reset_sim
+
+import_gymnasium_robotics()
+
+REST_CTRL_OBS = "rest_ctrl"  # extra entry of the gym observation dict
+
+
+def gym_id(object: str, touch: str) -> str:
+    """The gymnasium-robotics id behind ``object`` and ``touch``.
+
+    Examples:
+        >>> gym_id("egg", "boolean")
+        'HandManipulateEgg_BooleanTouchSensors-v1'
+    """
+    return f"HandManipulate{OBJECTS[object]}_{TOUCH_MODES[touch][0]}-v1"
+
+
+class _ThesisReset:
+    """Mixin over a gymnasium-robotics hand class: torchhand's reset and the rest control observed."""
+
+    def __init__(self, *, torchhand_object: str, reset_options: ResetOptions, **kwargs):
+        self._reset_options = reset_options
+        self._rest_units = None
+        super().__init__(**kwargs)
+        self.hand = HandModel.from_model(torchhand_object, self.model)
+        self._rest_units = np.zeros(self.hand.nu)
+        obs_spaces = dict(self.observation_space.spaces)
+        obs_spaces[REST_CTRL_OBS] = spaces.Box(-np.inf, np.inf, shape=(self.hand.nu,), dtype="float64")
+        self.observation_space = spaces.Dict(obs_spaces)
+
+    def _reset_sim(self):
+        ok, ctrl = reset_sim(self.hand, self.data, self.initial_qpos, self._reset_options, self.np_random)
+        self._rest_units = self.hand.to_action_units(ctrl)
+        return ok
+
+    def _get_obs(self):
+        obs = super()._get_obs()
+        rest = self._rest_units if self._rest_units is not None else np.zeros(self.model.nu)
+        obs[REST_CTRL_OBS] = rest.copy()
+        return obs
+
+
+@functools.cache
+def _env_class(object: str):
+    base = gym.spec(gym_id(object, "continuous")).entry_point
+    if isinstance(base, str):
+        module, name = base.split(":")
+        base = getattr(__import__(module, fromlist=[name]), name)
+    return type(f"Torchhand{base.__name__}", (_ThesisReset, base), {})
+
+
+class HandObservation(Transform):
+    """Policy sees the named observations; env receives nothing (observation-only transform).
+
+    Splits gymnasium-robotics' ``observation`` vector ``[qpos 24, qvel 24, object qvel 6,
+    object qpos 7, touch 92]`` into :data:`~torchhand.keys.JOINT_POS`, ``JOINT_VEL``,
+    ``OBJECT_VEL``, ``OBJECT_POSE``, ``TOUCH``, adds ``ACTUATOR_POS`` (the actuated joints in
+    action units) and ``REST_CTRL``, casts to float32 and drops the goal entries, which play no
+    role in torchhand's tasks.
+    """
+
+    RAW = ("observation", "achieved_goal", "desired_goal", REST_CTRL_OBS)
+
+    def __init__(self, hand: HandModel):
+        super().__init__(in_keys=["observation", REST_CTRL_OBS], out_keys=list(self._widths(hand)))
+        self.hand = hand
+        self.register_buffer("_act_joint", torch.as_tensor(hand.actuator_joint))
+        self.register_buffer("_center", torch.as_tensor(hand.ctrl_center, dtype=torch.float32))
+        self.register_buffer("_half", torch.as_tensor(hand.ctrl_half_range, dtype=torch.float32))
+
+    @staticmethod
+    def _widths(hand: HandModel) -> dict[str, int]:
+        return {
+            keys.JOINT_POS: hand.n_joints,
+            keys.JOINT_VEL: hand.n_joints,
+            keys.OBJECT_VEL: 6,
+            keys.OBJECT_POSE: 7,
+            keys.TOUCH: hand.n_touch,
+            keys.ACTUATOR_POS: hand.nu,
+            keys.REST_CTRL: hand.nu,
+        }
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        obs = next_tensordict.get("observation").to(torch.float32)
+        widths = self._widths(self.hand)
+        sizes = [widths[k] for k in (keys.JOINT_POS, keys.JOINT_VEL, keys.OBJECT_VEL, keys.OBJECT_POSE, keys.TOUCH)]
+        jpos, jvel, ovel, opose, touch = obs.split(sizes, dim=-1)
+        act_pos = (jpos[..., self._act_joint] - self._center) / self._half
+        rest = next_tensordict.get(REST_CTRL_OBS).to(torch.float32)
+        next_tensordict = next_tensordict.exclude(*self.RAW)
+        # gymnasium-robotics rewards reaching its goal marker, which plays no role here: the base
+        # env's reward is zero and every reward comes from a task (torchhand.tasks).
+        if keys.REWARD in next_tensordict.keys():
+            next_tensordict.set(keys.REWARD, torch.zeros_like(next_tensordict.get(keys.REWARD)))
+        next_tensordict.update(
+            {
+                keys.JOINT_POS: jpos,
+                keys.JOINT_VEL: jvel,
+                keys.OBJECT_VEL: ovel,
+                keys.OBJECT_POSE: opose,
+                keys.TOUCH: touch,
+                keys.ACTUATOR_POS: act_pos,
+                keys.REST_CTRL: rest,
+            }
+        )
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape = observation_spec.shape
+        device = observation_spec.device
+        for key in self.RAW:
+            if key in observation_spec.keys():
+                del observation_spec[key]
+        for key, width in self._widths(self.hand).items():
+            observation_spec[key] = Unbounded(shape=(*shape, width), dtype=torch.float32, device=device)
+        return observation_spec
+
+
+def make_gym_env(object: str, touch: str, reset_options: ResetOptions, device="cpu") -> tuple[EnvBase, HandModel]:
+    """The wrapped gymnasium-robotics env (no transforms) and its :class:`HandModel`."""
+    spec_kwargs = dict(gym.spec(gym_id(object, touch)).kwargs)
+    spec_kwargs["touch_get_obs"] = TOUCH_MODES[touch][1]
+    env = _env_class(object)(torchhand_object=object, reset_options=reset_options, **spec_kwargs)
+    return GymWrapper(env, device=device), env.hand

@@ -1,0 +1,90 @@
+"""``make_env``: the standard torchhand environment, built from the library's pieces."""
+
+from __future__ import annotations
+
+import inspect
+
+import torch
+from torchrl.envs import RewardSum
+
+from torchhand import keys
+from torchhand.envs.base import HandEnv, make_base_env
+from torchhand.envs.constants import check_choice
+from torchhand.tasks import TASKS, make_task
+from torchhand.transforms import DEFAULT_LAYOUT, DeltaActionClip, StateConcat, SynergyProjection
+
+CONTROLS = ("delta", "absolute")
+_BASE_OPTIONS = frozenset(inspect.signature(make_base_env).parameters) - {"object", "backend", "seed"}
+
+
+def state_layout(task: str) -> tuple[str, ...]:
+    """The ``state`` layout ``make_env`` uses for ``task``: eq. (3.3), plus the goal for rotate."""
+    return (*DEFAULT_LAYOUT, keys.GOAL_QUAT) if task == "rotate" else DEFAULT_LAYOUT
+
+
+def make_env(
+    task: str,
+    object: str = "cube",
+    *,
+    synergy: str | torch.Tensor = "adhoc",
+    num_synergies: int | None = None,
+    control: str = "delta",
+    max_delta: float = 0.1,
+    backend: str = "gym",
+    seed: int | None = None,
+    **task_options,
+) -> HandEnv:
+    """The standard env: base env -> task -> state -> synergy -> relative control -> episode reward.
+
+    Transforms, in ``Compose`` order (TorchRL runs the inverse, action-side, from the last one in):
+
+    1. the base env's ``HandObservation`` and ``StepCounter(max_steps)``;
+    2. the task (``reward``, ``terminated`` on a drop, its metric and reward terms);
+    3. ``StateConcat`` writes ``state`` (the named observations stay beside it);
+    4. ``SynergyProjection`` maps synergy coordinates to the 20 absolute targets;
+    5. ``DeltaActionClip`` (``control="delta"``) integrates the policy's action in synergy
+       coordinates, at most ``max_delta`` of each half range per step;
+    6. ``RewardSum`` writes ``episode_reward``.
+
+    So the policy's action goes delta -> synergy -> (task: the stabilize wrist) -> base env.
+
+    Args:
+        task: ``"explore"``, ``"rotate"``, ``"lift"`` or ``"stabilize"``.
+        object: ``"cube"``, ``"egg"`` or ``"pen"``.
+        synergy: a synergy name or a k x 20 matrix (see :mod:`torchhand.synergies`).
+        num_synergies: components of ``"human"`` or a matrix to keep.
+        control: ``"delta"`` (relative control, the thesis) or ``"absolute"``.
+        max_delta: the relative-control step bound (thesis: 0.1).
+        backend: see :func:`~torchhand.envs.make_base_env`.
+        seed: seeds the env and its random tasks.
+        **task_options: base-env options (``max_steps``, ``touch``, ``randomize_position``,
+            ``randomize_orientation``, ``position_std``, ``initial_wrist``) override the task's
+            thesis defaults (Table 4.3); the rest go to the task (``weights``, ``axis``, ...).
+
+    Examples:
+        >>> env = make_env("lift", "egg", seed=0)
+        >>> td = env.rollout(3)
+        >>> td["next", "state"].shape, env.action_spec.shape
+        (torch.Size([3, 245]), torch.Size([7]))
+        >>> sorted(td["next", "reward_terms"].keys())
+        ['drop', 'height', 'palm']
+    """
+    check_choice("task", task, TASKS)
+    check_choice("control mode", control, CONTROLS)
+    base_options = {**TASKS[task].env_defaults}
+    base_options.update({k: v for k, v in task_options.items() if k in _BASE_OPTIONS})
+    options = {k: v for k, v in task_options.items() if k not in _BASE_OPTIONS}
+    env = make_base_env(object, backend=backend, **base_options)
+    try:
+        env.append_transform(make_task(task, env.hand, **options))
+    except TypeError as err:  # an unknown keyword: say which ones the user can pass
+        allowed = sorted(_BASE_OPTIONS | set(inspect.signature(TASKS[task]).parameters) - {"hand", "kwargs"})
+        raise TypeError(f"make_env({task!r}): {err}; options are {allowed}") from None
+    env.append_transform(StateConcat(state_layout(task)))
+    env.append_transform(SynergyProjection(synergy, num_synergies=num_synergies, hand=env.hand))
+    if control == "delta":
+        env.append_transform(DeltaActionClip(max_delta))
+    env.append_transform(RewardSum())
+    if seed is not None:
+        env.set_seed(seed)
+    return env

@@ -1,0 +1,97 @@
+"""The episode start shared by every backend: wrist angle, object pose noise, settle.
+
+The thesis (Table 4.3, section 4.2) randomizes the initial position with N(0, 0.005 m) per axis
+and the initial orientation with a uniform angle in [-pi, pi] about each Euler axis. That is not
+what gymnasium-robotics' own ``_reset_sim`` draws (a random axis and angle), so torchhand replaces
+it with this function on both backends; the retry-until-on-palm rule is kept from gymnasium-robotics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from torchhand.envs.model import RESET_MIN_HEIGHT, HandModel, settle
+from torchhand.geometry import euler_xyz_to_quat, quat_mul_np
+
+
+@dataclass(frozen=True)
+class ResetOptions:
+    """How an episode starts.
+
+    Attributes:
+        randomize_position: add N(0, ``position_std``) per axis to the object's start position.
+        randomize_orientation: rotate the object's start orientation by extrinsic x, y, z angles
+            each uniform in [-pi, pi].
+        position_std: standard deviation of the position noise (m); thesis: 0.005.
+        initial_wrist: wrist targets (rad, ``(WRJ1, WRJ0)``) held at reset; ``None`` keeps the
+            gymnasium-robotics rest control (range centres); ``"random"`` draws each uniformly in
+            its control range at every reset (the stabilize task).
+    """
+
+    randomize_position: bool = False
+    randomize_orientation: bool = False
+    position_std: float = 0.005
+    initial_wrist: tuple[float, float] | str | None = None
+
+    def __post_init__(self):
+        wrist = self.initial_wrist
+        if isinstance(wrist, str):
+            if wrist != "random":
+                raise ValueError(f"initial_wrist={wrist!r}: use None, 'random' or a pair of angles (rad)")
+        elif wrist is not None and len(tuple(wrist)) != 2:
+            raise ValueError(f"initial_wrist={wrist!r}: give two angles (rad) for (WRJ1, WRJ0)")
+        if self.position_std < 0:
+            raise ValueError(f"position_std={self.position_std} must be >= 0")
+
+
+def rest_control(hand: HandModel, options: ResetOptions, rng: np.random.Generator) -> np.ndarray:
+    """Control (rad) held while the object settles at reset: range centres and the wrist option."""
+    ctrl = hand.ctrl_center.copy()
+    wrist = options.initial_wrist
+    if wrist is None:
+        return ctrl
+    w = hand.wrist_index
+    if isinstance(wrist, str):
+        ctrl[w] = rng.uniform(hand.ctrl_low[w], hand.ctrl_high[w])
+    else:
+        ctrl[w] = np.clip(np.asarray(wrist, np.float64), hand.ctrl_low[w], hand.ctrl_high[w])
+    return ctrl
+
+
+def reset_sim(
+    hand: HandModel,
+    data: mujoco.MjData,
+    init_qpos: np.ndarray,
+    options: ResetOptions,
+    rng: np.random.Generator,
+) -> tuple[bool, np.ndarray]:
+    """Start an episode in ``data``; return (object still on the palm, rest control in rad).
+
+    A ``False`` flag means the object fell during the settle; callers draw again, as
+    gymnasium-robotics does.
+    """
+    model = hand.model
+    data.time = 0.0
+    data.qpos[:] = init_qpos
+    data.qvel[:] = 0.0
+    if model.na:
+        data.act[:] = 0.0
+    ctrl = rest_control(hand, options, rng)
+    wrist_q = hand.hand_qpos_adr[hand.actuator_joint[hand.wrist_index]]
+    data.qpos[wrist_q] = ctrl[hand.wrist_index]
+    obj = hand.object_qpos_adr
+    pos, quat = init_qpos[obj[:3]].copy(), init_qpos[obj[3:]].copy()
+    if options.randomize_orientation:
+        quat = quat_mul_np(euler_xyz_to_quat(rng.uniform(-np.pi, np.pi, size=3)), quat)
+    if options.randomize_position:
+        pos = pos + rng.normal(scale=options.position_std, size=3)
+    data.qpos[obj[:3]] = pos
+    data.qpos[obj[3:]] = quat / np.linalg.norm(quat)
+    mujoco.mj_forward(model, data)
+    settle(model, data, ctrl)
+    mujoco.mj_forward(model, data)
+    on_palm = bool(data.site_xpos[hand.object_site, 2] > RESET_MIN_HEIGHT)
+    return on_palm and bool(np.isfinite(data.qpos).all()), ctrl

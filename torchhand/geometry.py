@@ -1,0 +1,95 @@
+"""Batched quaternion helpers (wxyz, the MuJoCo convention) in torch, plus one numpy sampler.
+
+Hand-written because the operations are five one-liners on the last dimension; pulling in a
+rotation library for them would add a dependency and a conversion at every call.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+
+def quat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Hamilton product ``a * b`` (apply ``b`` first, then ``a``) over the last dimension."""
+    aw, ax, ay, az = a.unbind(-1)
+    bw, bx, by, bz = b.unbind(-1)
+    return torch.stack(
+        (
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ),
+        dim=-1,
+    )
+
+
+def quat_from_axis_angle(axis: str | torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    """Quaternion of a rotation by ``angle`` (rad, any shape) about a unit ``axis``.
+
+    Examples:
+        >>> q = quat_from_axis_angle("z", torch.tensor(math.pi / 2))
+        >>> [round(v, 4) for v in q.tolist()]
+        [0.7071, 0.0, 0.0, 0.7071]
+    """
+    angle = torch.as_tensor(angle, dtype=torch.float32)
+    if isinstance(axis, str):
+        axis = torch.tensor(AXES[axis], dtype=angle.dtype, device=angle.device)
+    half = angle.unsqueeze(-1) / 2
+    return torch.cat((half.cos(), half.sin() * axis), dim=-1)
+
+
+def quat_angle(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Geodesic angle (rad, in [0, pi]) between the orientations ``a`` and ``b``; ``q`` and ``-q`` agree.
+
+    Examples:
+        >>> q = torch.tensor([1.0, 0.0, 0.0, 0.0])
+        >>> float(quat_angle(q, -q))
+        0.0
+        >>> round(float(quat_angle(q, quat_from_axis_angle("x", torch.tensor(1.0)))), 4)
+        1.0
+    """
+    dot = (a * b).sum(-1).abs().clamp(max=1.0)
+    return 2 * torch.acos(dot)
+
+
+def canonical(q: torch.Tensor) -> torch.Tensor:
+    """Unit quaternion with its sign chosen so that ``w >= 0`` (``q`` and ``-q`` are one orientation)."""
+    q = q / q.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    return torch.where(q[..., :1] < 0, -q, q)
+
+
+def euler_xyz_to_quat(euler: np.ndarray) -> np.ndarray:
+    """Quaternion (wxyz) of extrinsic rotations about x, then y, then z by ``euler`` (rad)."""
+    hx, hy, hz = (np.asarray(euler, dtype=np.float64) / 2).T
+    cx, sx, cy, sy, cz, sz = np.cos(hx), np.sin(hx), np.cos(hy), np.sin(hy), np.cos(hz), np.sin(hz)
+    return np.stack(
+        (
+            cz * cy * cx + sz * sy * sx,
+            cz * cy * sx - sz * sy * cx,
+            cz * sy * cx + sz * cy * sx,
+            sz * cy * cx - cz * sy * sx,
+        ),
+        axis=-1,
+    )
+
+
+def quat_mul_np(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """numpy twin of :func:`quat_mul` for the reset samplers, which draw from numpy generators."""
+    return quat_mul(torch.from_numpy(np.asarray(a, np.float64)), torch.from_numpy(np.asarray(b, np.float64))).numpy()
+
+
+__all__ = [
+    "AXES",
+    "canonical",
+    "euler_xyz_to_quat",
+    "quat_angle",
+    "quat_from_axis_angle",
+    "quat_mul",
+    "quat_mul_np",
+]

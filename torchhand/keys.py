@@ -1,0 +1,48 @@
+"""Every tensordict key that torchhand reads or writes.
+
+One vocabulary for the library, the tests and the docs (STYLE.md rule 1). Base-env observations
+come first, then the keys written by tasks and transforms.
+"""
+
+# Observations of the base env (torchhand.envs.make_base_env).
+TOUCH = "touch"  # [92] touch sensor readings (continuous, boolean or log(1+x))
+OBJECT_POSE = "object_pose"  # [7] position xyz (m, world), quaternion wxyz
+OBJECT_VEL = "object_vel"  # [6] linear (m/s, world), angular (rad/s, body frame; MuJoCo free joint)
+JOINT_POS = "joint_pos"  # [24] hand joint angles (rad)
+JOINT_VEL = "joint_vel"  # [24] hand joint velocities (rad/s)
+ACTUATOR_POS = "actuator_pos"  # [20] angles of the actuated joints in action units ([-1, 1] = ctrl range)
+REST_CTRL = "rest_ctrl"  # [20] control the env applied while settling at reset, in action units
+
+# Standard TorchRL entries.
+ACTION = "action"
+REWARD = "reward"
+DONE = "done"
+TERMINATED = "terminated"
+TRUNCATED = "truncated"
+STEP_COUNT = "step_count"
+EPISODE_REWARD = "episode_reward"
+
+# Written by tasks (torchhand.tasks).
+REWARD_TERMS = "reward_terms"  # nested: (REWARD_TERMS, <term name>) -> unweighted term value
+DROPPED = "dropped"  # [1] bool, the object fell off the hand this step
+N_ORIENTATIONS = "n_orientations"  # explore metric: distinct orientations reached this episode
+N_GOALS = "n_goals"  # rotate metric: goals reached this episode
+OFF_PALM = "off_palm"  # lift metric: no palm sensor touched at this step
+GOAL_QUAT = "goal_quat"  # [4] rotate goal orientation, wxyz
+WRIST_TARGET = "wrist_target"  # [2] stabilize: the wrist targets the task drives, in action units
+
+# Written by transforms (torchhand.transforms).
+STATE = "state"  # concatenated policy input (StateConcat)
+TOUCH_PREV = "touch_prev"  # touch one step back (StateConcat)
+CTRL_TARGET = "ctrl_target"  # the targets DeltaActionClip integrates (its inner action units)
+SYNERGY_POS = "synergy_pos"  # actuator positions expressed in synergy coordinates (SynergyProjection)
+
+
+def reward_term(name: str) -> tuple[str, str]:
+    """Nested key under which a task writes the unweighted reward term ``name``.
+
+    Examples:
+        >>> reward_term("novelty")
+        ('reward_terms', 'novelty')
+    """
+    return (REWARD_TERMS, name)

@@ -1,0 +1,152 @@
+"""The task contract: a TorchRL transform that writes reward, termination and a metric.
+
+A task reads the base env's named observations, computes named reward terms (pure functions in
+:mod:`torchhand.tasks.rewards`), weights and sums them into ``reward``, terminates the episode
+when the object drops, and writes its metric. Every term is also written unweighted under
+``("reward_terms", <name>)`` so that training can log it as ``reward/<name>``.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Categorical, Composite, Unbounded
+from torchrl.envs import Transform
+
+from torchhand import keys
+from torchhand.envs.model import HandModel
+from torchhand.tasks import rewards
+
+
+def reset_mask(tensordict: TensorDictBase | None, batch_size: torch.Size) -> torch.Tensor:
+    """Bool mask of the envs being reset (``_reset`` entry, or all of them), shaped ``batch_size``."""
+    mask = None if tensordict is None else tensordict.get("_reset", None)
+    if mask is None:
+        return torch.ones(batch_size, dtype=torch.bool)
+    return mask.reshape(*batch_size, -1).any(-1)
+
+
+class Task(Transform):
+    """Base of the four thesis tasks. Subclasses define the terms, their default weights and the metric.
+
+    Args:
+        hand: the :class:`~torchhand.envs.HandModel` of the env's object (rest height, palm sensors).
+        weights: overrides of :attr:`default_weights`, by term name.
+        drop_threshold: metres below the resting height at which the object counts as dropped;
+            default :attr:`HandModel.drop_threshold` (the object's bounding radius).
+
+    Subclasses implement :meth:`_terms` (per-step unweighted terms) and, when they keep episode
+    state, :meth:`_reset_episode`.
+    """
+
+    name: ClassVar[str]
+    metric_key: ClassVar[str]
+    default_weights: ClassVar[dict[str, float]]
+    #: base-env options (``make_base_env`` keywords) this task uses by default (thesis Table 4.3).
+    env_defaults: ClassVar[dict] = {}
+
+    def __init__(self, hand: HandModel, *, weights: dict[str, float] | None = None, drop_threshold: float | None = None):
+        super().__init__(in_keys=[keys.OBJECT_POSE, keys.TOUCH], out_keys=[keys.REWARD])
+        unknown = set(weights or {}) - set(self.default_weights)
+        if unknown:
+            raise ValueError(
+                f"{type(self).__name__}: unknown reward terms {sorted(unknown)}; "
+                f"the terms are {sorted(self.default_weights)}"
+            )
+        self.hand = hand
+        self.weights = {**self.default_weights, **(weights or {})}
+        self.rest_height = hand.rest_height
+        self.drop_threshold = hand.drop_threshold if drop_threshold is None else float(drop_threshold)
+        if self.drop_threshold <= 0:
+            raise ValueError(f"drop_threshold={drop_threshold} must be > 0 (metres below the resting height)")
+
+    # --- what subclasses provide -------------------------------------------------------------
+    def _terms(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase, dropped: torch.Tensor) -> dict:
+        """Unweighted terms for this step, each shaped ``[*batch, 1]``."""
+        raise NotImplementedError
+
+    def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
+        """Reset the episode state of the envs in ``mask`` and write the task's observations."""
+
+    def _metric(self) -> torch.Tensor | None:
+        """Current metric per env, ``[*batch, 1]`` (``None`` when another transform writes it)."""
+        return None
+
+    def metric_spec(self, shape: torch.Size, device) -> object | None:
+        return Unbounded(shape=(*shape, 1), dtype=torch.int64, device=device)
+
+    # --- the transform contract --------------------------------------------------------------
+    def dropped(self, next_tensordict: TensorDictBase) -> torch.Tensor:
+        height = next_tensordict.get(keys.OBJECT_POSE)[..., 2:3]
+        return rewards.dropped(height, self.rest_height, self.drop_threshold)
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        dropped = self.dropped(next_tensordict)
+        terms = self._terms(tensordict, next_tensordict, dropped)
+        reward = sum(self.weights[name] * value for name, value in terms.items())
+        next_tensordict.set(keys.REWARD, reward.to(torch.float32))
+        for name, value in terms.items():
+            next_tensordict.set(keys.reward_term(name), value.to(torch.float32))
+        next_tensordict.set(keys.DROPPED, dropped)
+        terminated = next_tensordict.get(keys.TERMINATED) | dropped
+        next_tensordict.set(keys.TERMINATED, terminated)
+        next_tensordict.set(keys.DONE, next_tensordict.get(keys.DONE) | terminated)
+        self._write_metric(next_tensordict)
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        mask = reset_mask(tensordict, tensordict_reset.batch_size)
+        self._reset_episode(tensordict_reset, mask)
+        shape = (*tensordict_reset.batch_size, 1)
+        for name in self.default_weights:
+            tensordict_reset.set(keys.reward_term(name), torch.zeros(shape))
+        tensordict_reset.set(keys.DROPPED, torch.zeros(shape, dtype=torch.bool))
+        self._write_metric(tensordict_reset)
+        return tensordict_reset
+
+    def _write_metric(self, tensordict: TensorDictBase) -> None:
+        metric = self._metric()
+        if metric is not None:
+            tensordict.set(self.metric_key, metric.clone())
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        # Rewards need the step's input too; everything happens in _step and _reset.
+        return next_tensordict
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape, device = observation_spec.shape, observation_spec.device
+        observation_spec[keys.REWARD_TERMS] = Composite(
+            {name: Unbounded(shape=(*shape, 1), device=device) for name in self.default_weights},
+            shape=shape,
+            device=device,
+        )
+        observation_spec[keys.DROPPED] = Categorical(2, shape=(*shape, 1), dtype=torch.bool, device=device)
+        metric = self.metric_spec(shape, device)
+        if metric is not None:
+            observation_spec[self.metric_key] = metric
+        return observation_spec
+
+    def extra_repr(self) -> str:
+        return f"weights={self.weights}"
+
+
+class EpisodeState:
+    """Per-env tensors a task keeps across steps, created at the first reset with the env's batch shape."""
+
+    def __init__(self):
+        self.tensors: dict[str, torch.Tensor] = {}
+
+    def ensure(self, name: str, shape: torch.Size, dtype=torch.float32, fill=0) -> torch.Tensor:
+        t = self.tensors.get(name)
+        if t is None or t.shape != shape:
+            t = torch.full(shape, fill, dtype=dtype)
+            self.tensors[name] = t
+        return t
+
+    def __getitem__(self, name: str) -> torch.Tensor:
+        return self.tensors[name]
+
+    def __setitem__(self, name: str, value: torch.Tensor) -> None:
+        self.tensors[name] = value

@@ -1,0 +1,97 @@
+"""Task 1, explore (thesis Alg. 3.1): reward new orientations and the key turns of Table 3.4."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDictBase
+
+from torchhand import keys
+from torchhand.envs.model import HandModel
+from torchhand.geometry import quat_from_axis_angle, quat_mul
+from torchhand.tasks import rewards
+from torchhand.tasks.base import EpisodeState, Task
+
+#: Table 3.4: +/-90 degrees about each axis, and 180 degrees (one key per axis: +180 and -180
+#: are the same orientation), as (axis, angle) in the world frame.
+KEY_TURNS = (
+    [(axis, sign * math.pi / 2) for axis in "xyz" for sign in (1, -1)] + [(axis, math.pi) for axis in "xyz"]
+)
+
+
+def key_orientations(reference: torch.Tensor) -> torch.Tensor:
+    """The nine key orientations [..., 9, 4] relative to ``reference`` [..., 4]: world-frame turns
+    of Table 3.4 applied to it (``R_key * q_ref``). The first six are the 90 degree keys."""
+    turns = torch.stack([quat_from_axis_angle(axis, torch.tensor(angle)) for axis, angle in KEY_TURNS])
+    return quat_mul(turns.to(reference), reference.unsqueeze(-2).expand(*reference.shape[:-1], len(KEY_TURNS), 4))
+
+
+class ExploreTask(Task):
+    """Explore: +1 for each orientation cell first reached in the episode, +3 for each 90 degree key
+    turn and +6 for each 180 degree key turn (once per episode, relative to the orientation at
+    reset), -10 and termination on a drop.
+
+    An orientation's cell is :func:`~torchhand.tasks.rewards.orientation_bin` (canonical sign,
+    components rounded to multiples of 0.2). The orientation at reset counts as visited without
+    reward, so ``n_orientations`` starts at 1. A key turn is reached when the object's orientation
+    is within ``key_tolerance`` (rad, geodesic; default 20 degrees, about the half-width of a grid
+    cell) of it. On the step the object drops, only the drop term is paid (Alg. 3.1 returns early).
+
+    Terms: ``novelty``, ``key_90``, ``key_180`` (counts) and ``drop`` (1 on a drop).
+    Metric: :data:`~torchhand.keys.N_ORIENTATIONS`.
+
+    Examples:
+        >>> from torchhand.envs import hand_model
+        >>> task = ExploreTask(hand_model("cube"))
+        >>> task.weights
+        {'novelty': 1.0, 'key_90': 3.0, 'key_180': 6.0, 'drop': -10.0}
+    """
+
+    name = "explore"
+    metric_key = keys.N_ORIENTATIONS
+    default_weights = {"novelty": 1.0, "key_90": 3.0, "key_180": 6.0, "drop": -10.0}
+    env_defaults = {"randomize_orientation": True, "randomize_position": False, "max_steps": 100}
+
+    def __init__(self, hand: HandModel, *, key_tolerance: float = math.radians(20), **kwargs):
+        super().__init__(hand, **kwargs)
+        if not 0 < key_tolerance < math.pi / 2:
+            raise ValueError(f"key_tolerance={key_tolerance} rad must be in (0, pi/2): keys are 90 degrees apart")
+        self.key_tolerance = float(key_tolerance)
+        self.n_bins = rewards.n_orientation_bins()
+        self.state = EpisodeState()
+
+    def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
+        batch = tensordict_reset.batch_size
+        quat = tensordict_reset.get(keys.OBJECT_POSE)[..., 3:]
+        visited = self.state.ensure("visited", (*batch, self.n_bins), torch.bool, False)
+        claimed = self.state.ensure("claimed", (*batch, len(KEY_TURNS)), torch.bool, False)
+        count = self.state.ensure("count", (*batch, 1), torch.int64, 0)
+        targets = self.state.ensure("targets", (*batch, len(KEY_TURNS), 4))
+        m = mask.unsqueeze(-1)
+        first = torch.nn.functional.one_hot(rewards.orientation_bin(quat), self.n_bins).bool()
+        self.state["visited"] = torch.where(m, first, visited)
+        self.state["claimed"] = claimed & ~m
+        self.state["count"] = torch.where(m, torch.ones_like(count), count)
+        self.state["targets"] = torch.where(m.unsqueeze(-1), key_orientations(quat), targets)
+
+    def _terms(self, tensordict, next_tensordict, dropped):
+        quat = next_tensordict.get(keys.OBJECT_POSE)[..., 3:]
+        alive = ~dropped
+        cell = rewards.orientation_bin(quat).unsqueeze(-1)
+        visited = self.state["visited"]
+        new = ~visited.gather(-1, cell) & alive
+        self.state["visited"] = visited.scatter(-1, cell, visited.gather(-1, cell) | new)
+        self.state["count"] = self.state["count"] + new.to(torch.int64)
+        reached = rewards.newly_reached(quat, self.state["targets"], self.state["claimed"], self.key_tolerance)
+        reached = reached & alive
+        self.state["claimed"] = self.state["claimed"] | reached
+        return {
+            "novelty": new.float(),
+            "key_90": reached[..., :6].sum(-1, keepdim=True).float(),
+            "key_180": reached[..., 6:].sum(-1, keepdim=True).float(),
+            "drop": dropped.float(),
+        }
+
+    def _metric(self):
+        return self.state.tensors.get("count")

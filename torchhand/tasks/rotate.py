@@ -1,0 +1,129 @@
+"""Task 2, rotate (thesis Alg. 3.2, eq. 3.4): turn the object to goals about one axis."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+
+from torchhand import keys
+from torchhand.envs.model import HandModel
+from torchhand.geometry import quat_angle, quat_from_axis_angle, quat_mul
+from torchhand.tasks import rewards
+from torchhand.tasks.base import EpisodeState, Task
+
+AXES = ("z", "x")
+
+
+class RotateTask(Task):
+    """Rotate: reach goal orientations about ``axis``, each at least 30 degrees from the current one.
+
+    A goal is the current orientation turned about the world ``axis`` by an angle whose magnitude
+    is uniform in [``min_turn``, pi] (eq. 3.4: at least pi/6) and whose sign is random. On the way,
+    the intermediate key orientations every ``key_spacing`` (30 degrees) along the shortest turn
+    (Alg. 3.2's D2) pay +1 each, once; reaching the goal pays +20 and draws a new goal from the
+    orientation reached. An orientation is "reached" within ``tolerance`` (rad, geodesic; default
+    15 degrees, half the key spacing, so consecutive keys do not overlap). A drop pays -10 and ends
+    the episode. The goal is observed as :data:`~torchhand.keys.GOAL_QUAT`.
+
+    Terms: ``key_orientation`` (count), ``goal`` (0/1), ``drop``. Metric: :data:`~torchhand.keys.N_GOALS`.
+
+    Examples:
+        >>> from torchhand.envs import hand_model
+        >>> task = RotateTask(hand_model("cube"), axis="x")
+        >>> task.axis, task.n_keys
+        ('x', 5)
+    """
+
+    name = "rotate"
+    metric_key = keys.N_GOALS
+    default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0}
+    env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000}
+
+    def __init__(
+        self,
+        hand: HandModel,
+        *,
+        axis: str = "z",
+        min_turn: float = math.pi / 6,
+        key_spacing: float = math.pi / 6,
+        tolerance: float = math.pi / 12,
+        seed: int | None = None,
+        **kwargs,
+    ):
+        super().__init__(hand, **kwargs)
+        if axis not in AXES:
+            raise ValueError(f"unknown rotation axis {axis!r}; choose one of: {', '.join(map(repr, AXES))}")
+        if not 0 < min_turn <= math.pi:
+            raise ValueError(f"min_turn={min_turn} rad must be in (0, pi]")
+        if not 0 < key_spacing <= math.pi:
+            raise ValueError(f"key_spacing={key_spacing} rad must be in (0, pi]")
+        if not 0 < tolerance < min_turn:
+            raise ValueError(f"tolerance={tolerance} rad must be in (0, min_turn): a new goal must not be reached at once")
+        self.axis, self.min_turn, self.key_spacing, self.tolerance = axis, float(min_turn), float(key_spacing), float(tolerance)
+        self.n_keys = math.ceil(math.pi / key_spacing - 1e-9) - 1
+        self.generator = torch.Generator()
+        self.set_seed(0 if seed is None else seed)
+        self.state = EpisodeState()
+
+    def set_seed(self, seed: int) -> None:
+        """Seed the goal sampler (``HandEnv.set_seed`` calls this with a seed derived from the env's)."""
+        self.generator.manual_seed(int(seed))
+
+    def _new_goals(self, quat: torch.Tensor):
+        """Goal [..., 4] and keys [..., K, 4] (with a validity mask) from orientations ``quat``."""
+        batch = quat.shape[:-1]
+        u = torch.rand((*batch, 2), generator=self.generator)
+        sign = torch.where(u[..., 1:] < 0.5, -1.0, 1.0)
+        turn = sign * (self.min_turn + (math.pi - self.min_turn) * u[..., :1])  # [..., 1]
+        goal = quat_mul(quat_from_axis_angle(self.axis, turn[..., 0]), quat)
+        steps = torch.arange(1, self.n_keys + 1, dtype=quat.dtype) * self.key_spacing
+        key_angles = sign * steps  # [..., K]
+        keys_q = quat_mul(quat_from_axis_angle(self.axis, key_angles), quat.unsqueeze(-2).expand(*batch, self.n_keys, 4))
+        valid = steps < turn.abs() - 1e-6
+        return goal, keys_q, valid
+
+    def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
+        batch = tensordict_reset.batch_size
+        quat = tensordict_reset.get(keys.OBJECT_POSE)[..., 3:]
+        goal = self.state.ensure("goal", (*batch, 4))
+        key_q = self.state.ensure("keys", (*batch, self.n_keys, 4))
+        pending = self.state.ensure("pending", (*batch, self.n_keys), torch.bool, False)
+        count = self.state.ensure("count", (*batch, 1), torch.int64, 0)
+        new_goal, new_keys, valid = self._new_goals(quat)
+        m = mask.unsqueeze(-1)
+        self.state["goal"] = torch.where(m, new_goal, goal)
+        self.state["keys"] = torch.where(m.unsqueeze(-1), new_keys, key_q)
+        self.state["pending"] = torch.where(m, valid, pending)
+        self.state["count"] = torch.where(m, torch.zeros_like(count), count)
+        tensordict_reset.set(keys.GOAL_QUAT, self.state["goal"].clone())
+
+    def _terms(self, tensordict, next_tensordict, dropped):
+        quat = next_tensordict.get(keys.OBJECT_POSE)[..., 3:]
+        alive = ~dropped
+        # "pending" marks the keys still to be paid; newly_reached wants the claimed ones.
+        reached = rewards.newly_reached(quat, self.state["keys"], ~self.state["pending"], self.tolerance) & alive
+        pending = self.state["pending"] & ~reached
+        at_goal = (quat_angle(quat, self.state["goal"]).unsqueeze(-1) < self.tolerance) & alive
+        new_goal, new_keys, valid = self._new_goals(quat)
+        self.state["goal"] = torch.where(at_goal, new_goal, self.state["goal"])
+        self.state["keys"] = torch.where(at_goal.unsqueeze(-1), new_keys, self.state["keys"])
+        self.state["pending"] = torch.where(at_goal, valid, pending)
+        self.state["count"] = self.state["count"] + at_goal.to(torch.int64)
+        next_tensordict.set(keys.GOAL_QUAT, self.state["goal"].clone())
+        return {
+            "key_orientation": reached.sum(-1, keepdim=True).float(),
+            "goal": at_goal.float(),
+            "drop": dropped.float(),
+        }
+
+    def _metric(self):
+        return self.state.tensors.get("count")
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        observation_spec = super().transform_observation_spec(observation_spec)
+        shape = observation_spec.shape
+        observation_spec[keys.GOAL_QUAT] = Unbounded(shape=(*shape, 4), device=observation_spec.device)
+        return observation_spec
