@@ -80,8 +80,9 @@ def reset_sim(
     if model.na:
         data.act[:] = 0.0
     ctrl = rest_control(hand, options, rng)
-    wrist_q = hand.hand_qpos_adr[hand.actuator_joint[hand.wrist_index]]
-    data.qpos[wrist_q] = ctrl[hand.wrist_index]
+    if options.initial_wrist is not None:  # start the wrist there rather than let it swing there
+        wrist_q = hand.hand_qpos_adr[hand.actuator_joint[hand.wrist_index]]
+        data.qpos[wrist_q] = ctrl[hand.wrist_index]
     obj = hand.object_qpos_adr
     pos, quat = init_qpos[obj[:3]].copy(), init_qpos[obj[3:]].copy()
     if options.randomize_orientation:

@@ -1,0 +1,180 @@
+"""make_base_env: named observations, specs, options, seeding, the drop threshold."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from conftest import ALL_OBJECTS, ALL_TOUCH
+from torchhand import keys
+from torchhand.envs import hand_model, make_base_env
+from torchhand.envs.gym_backend import gym_id
+from torchhand.geometry import quat_angle
+
+WIDTHS = {
+    keys.TOUCH: 92,
+    keys.OBJECT_POSE: 7,
+    keys.OBJECT_VEL: 6,
+    keys.JOINT_POS: 24,
+    keys.JOINT_VEL: 24,
+    keys.ACTUATOR_POS: 20,
+    keys.REST_CTRL: 20,
+}
+
+
+def mj(env):
+    """The gymnasium-robotics env under a gym-backend torchhand env."""
+    return env.base_env._env.unwrapped
+
+
+@pytest.mark.parametrize("touch", ALL_TOUCH)
+@pytest.mark.parametrize("object", ALL_OBJECTS)
+def test_specs_and_keys(object, touch):
+    env = make_base_env(object, touch=touch, seed=0)
+    check_env_specs(env)
+    td = env.rollout(5)
+    for key, width in WIDTHS.items():
+        assert td[key].shape == (5, width)
+        assert td[key].dtype == torch.float32
+        assert torch.isfinite(td["next", key]).all()
+    assert env.action_spec.shape == (20,)
+    assert (env.action_spec.space.low == -1).all() and (env.action_spec.space.high == 1).all()
+    assert (td["next", keys.REWARD] == 0).all()  # rewards come from tasks
+
+
+def test_backed_by_gymnasium_robotics_ids():
+    assert gym_id("cube", "continuous") == "HandManipulateBlock_ContinuousTouchSensors-v1"
+    assert gym_id("pen", "boolean") == "HandManipulatePen_BooleanTouchSensors-v1"
+    assert gym_id("egg", "log") == "HandManipulateEgg_ContinuousTouchSensors-v1"
+
+
+def test_observations_match_mujoco_state():
+    env = make_base_env("egg", seed=1, randomize_orientation=True)
+    td = env.rollout(3)["next"][-1]
+    u = mj(env)
+    hand = env.hand
+    np.testing.assert_allclose(td[keys.OBJECT_POSE].numpy(), u.data.qpos[hand.object_qpos_adr], atol=1e-6)
+    np.testing.assert_allclose(td[keys.OBJECT_VEL].numpy(), u.data.qvel[hand.object_dof_adr], atol=1e-5)
+    np.testing.assert_allclose(td[keys.JOINT_POS].numpy(), u.data.qpos[hand.hand_qpos_adr], atol=1e-6)
+    np.testing.assert_allclose(td[keys.TOUCH].numpy(), u.data.sensordata[hand.touch_adr], rtol=1e-6, atol=1e-6)
+    angles = u.data.qpos[hand.hand_qpos_adr][hand.actuator_joint]
+    np.testing.assert_allclose(td[keys.ACTUATOR_POS].numpy(), hand.to_action_units(angles), atol=1e-5)
+
+
+def test_action_is_absolute_target():
+    env = make_base_env("cube", seed=0)
+    td = env.reset()
+    action = torch.linspace(-1, 1, 20)
+    td["action"] = action
+    env.step(td)
+    u = mj(env)
+    np.testing.assert_allclose(u.data.ctrl, env.hand.to_angles(action.numpy()), atol=1e-6)
+
+
+@pytest.mark.parametrize("touch", ["boolean", "log"])
+def test_touch_modes(touch):
+    cont = make_base_env("cube", seed=0).rollout(10, policy=lambda td: td.set("action", torch.ones(20)))
+    other = make_base_env("cube", seed=0, touch=touch).rollout(10, policy=lambda td: td.set("action", torch.ones(20)))
+    raw = cont["next", keys.TOUCH]
+    assert (raw > 0).any()
+    expected = (raw > 0).float() if touch == "boolean" else torch.log1p(raw)
+    torch.testing.assert_close(other["next", keys.TOUCH], expected, atol=1e-5, rtol=1e-5)
+
+
+def test_unknown_names_list_the_choices():
+    with pytest.raises(ValueError, match="unknown object 'ball'.*'cube', 'egg', 'pen'"):
+        make_base_env("ball")
+    with pytest.raises(ValueError, match="unknown touch mode 'sparse'.*'continuous'"):
+        make_base_env("cube", touch="sparse")
+    with pytest.raises(ValueError, match="unknown backend 'mjx'.*'gym'"):
+        make_base_env("cube", backend="mjx")
+    with pytest.raises(ValueError, match="max_steps=0"):
+        make_base_env("cube", max_steps=0)
+    with pytest.raises(ValueError, match="initial_wrist='left'"):
+        make_base_env("cube", initial_wrist="left")
+
+
+def _trajectory(seed, actions, **options):
+    env = make_base_env("pen", seed=seed, randomize_position=True, randomize_orientation=True, **options)
+    td = env.reset()
+    frames = [td.select(*WIDTHS)]
+    for action in actions:
+        td["action"] = action
+        td = env.step(td)["next"]
+        frames.append(td.select(*WIDTHS))
+    frames.append(env.reset().select(*WIDTHS))  # the next episode's start too
+    return torch.stack(frames)
+
+
+def test_same_seed_same_trajectory_bit_for_bit():
+    actions = torch.rand(15, 20, generator=torch.Generator().manual_seed(0)) * 2 - 1
+    a, b = _trajectory(3, actions), _trajectory(3, actions)
+    for key in WIDTHS:
+        assert torch.equal(a[key], b[key]), key
+    c = _trajectory(4, actions)
+    assert not torch.equal(a[keys.OBJECT_POSE], c[keys.OBJECT_POSE])
+
+
+def test_reset_randomization_follows_the_thesis():
+    hand = hand_model("cube")
+    fixed = [make_base_env("cube", seed=s).reset()[keys.OBJECT_POSE] for s in range(2)]
+    assert torch.equal(fixed[0], fixed[1])  # no randomization: the same start every time
+    env = make_base_env("cube", seed=0, randomize_orientation=True, randomize_position=True)
+    starts = torch.stack([env.reset()[keys.OBJECT_POSE] for _ in range(8)])
+    turns = quat_angle(starts[:, 3:], fixed[0][3:])
+    assert (turns > 0.3).float().mean() > 0.5  # orientations spread over the sphere
+    assert starts[:, 2].sub(hand.rest_height).abs().max() < hand.drop_threshold
+
+
+def test_initial_wrist():
+    hand = hand_model("cube")
+    env = make_base_env("cube", seed=0, initial_wrist=(-0.3, 0.2))
+    td = env.reset()
+    angles = hand.to_angles(td[keys.REST_CTRL].numpy())[hand.wrist_index]
+    np.testing.assert_allclose(angles, [-0.3, 0.2], atol=1e-5)
+    joint = td[keys.JOINT_POS][torch.as_tensor(hand.actuator_joint[hand.wrist_index])]
+    # The settle held it near there (kp = 5 position servos sag under the hand's weight).
+    np.testing.assert_allclose(joint.numpy(), [-0.3, 0.2], atol=0.1)
+    env = make_base_env("cube", seed=0, initial_wrist="random")
+    draws = torch.stack([env.reset()[keys.REST_CTRL][:2] for _ in range(4)])
+    assert draws.std(0).min() > 0.05 and draws.abs().max() <= 1
+
+
+def test_episode_length():
+    env = make_base_env("egg", seed=0, max_steps=7)
+    td = env.rollout(20)
+    assert td.shape == (7,) and td["next", keys.TRUNCATED][-1].item()
+
+
+@pytest.mark.parametrize("object", ALL_OBJECTS)
+def test_rest_height_is_where_the_object_settles(object):
+    hand = hand_model(object)
+    td = make_base_env(object, seed=0).reset()
+    assert abs(td[keys.OBJECT_POSE][2].item() - hand.rest_height) < 1e-4
+    # The threshold is the object's bounding radius, read from the model.
+    model = hand.model
+    assert hand.drop_threshold == pytest.approx(model.geom_rbound[model.geom("object").id])
+    assert hand.rest_height - hand.drop_threshold > 0  # above the floor: a drop is detectable
+
+
+def push_off_the_hand(env):
+    """Move the object 20 cm sideways from the palm, into the air."""
+    u = mj(env)
+    u.data.qpos[env.hand.object_qpos_adr[1]] -= 0.2
+    mujoco.mj_forward(u.model, u.data)
+
+
+def test_object_pushed_off_the_hand_falls_below_the_threshold():
+    env = make_base_env("cube", seed=0, max_steps=50)
+    td = env.reset()
+    push_off_the_hand(env)
+    heights = []
+    for _ in range(25):
+        td["action"] = torch.zeros(20)
+        td = env.step(td)["next"]
+        heights.append(td[keys.OBJECT_POSE][2].item())
+    assert min(heights) < env.hand.rest_height - env.hand.drop_threshold
+    assert all(math.isfinite(h) for h in heights)
