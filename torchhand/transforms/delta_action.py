@@ -38,8 +38,7 @@ class DeltaActionClip(Transform):
     Examples:
         >>> from torchhand.envs import make_base_env
         >>> env = make_base_env("cube", seed=0)
-        >>> env.append_transform(DeltaActionClip(0.1))  # doctest: +ELLIPSIS
-        HandEnv(...)
+        >>> _ = env.append_transform(DeltaActionClip(0.1))
         >>> td = env.reset()
         >>> td["action"] = env.action_spec.one()  # push every actuator up
         >>> step = env.step(td)["next"]

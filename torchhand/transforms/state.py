@@ -37,8 +37,7 @@ class StateConcat(CatTensors):
     Examples:
         >>> from torchhand.envs import make_base_env
         >>> env = make_base_env("cube", seed=0)
-        >>> env.append_transform(StateConcat())  # doctest: +ELLIPSIS
-        HandEnv(...)
+        >>> _ = env.append_transform(StateConcat())
         >>> env.reset()["state"].shape
         torch.Size([245])
     """

@@ -35,8 +35,7 @@ class SynergyProjection(Transform):
     Examples:
         >>> from torchhand.envs import make_base_env
         >>> env = make_base_env("cube", seed=0)
-        >>> env.append_transform(SynergyProjection("adhoc"))  # doctest: +ELLIPSIS
-        HandEnv(...)
+        >>> _ = env.append_transform(SynergyProjection("adhoc"))
         >>> env.action_spec.shape, env.reset()["synergy_pos"].shape
         (torch.Size([7]), torch.Size([7]))
     """
@@ -68,7 +67,8 @@ class SynergyProjection(Transform):
         return base
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        z = tensordict.get(keys.ACTION)
+        # Clamp z, not only the targets: clipping targets one by one would break the couplings.
+        z = tensordict.get(keys.ACTION).clamp(-1.0, 1.0)
         targets = self._base(tensordict) + z @ self.matrix.T
         tensordict.set(keys.ACTION, targets.clamp(-1.0, 1.0))
         return tensordict

@@ -1,0 +1,248 @@
+"""Transform contracts (TorchRL style) with a recording env that shows what the base env received."""
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs import Compose, TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from conftest import ALL_SYNERGIES
+from torchhand import keys
+from torchhand.envs import hand_model, make_base_env
+from torchhand.synergies import ADHOC_FIXED, ADHOC_GROUPS, human_eigengrasps, make_synergy
+from torchhand.testing import RecordingEnv
+from torchhand.transforms import DEFAULT_LAYOUT, DeltaActionClip, StateConcat, SynergyProjection
+
+HAND = hand_model("cube")
+NAMES = HAND.actuator_names
+GEN = torch.Generator().manual_seed(0)
+
+
+def rand_actions(n, k, batch=()):
+    return torch.rand((n, *batch, k), generator=GEN) * 2 - 1
+
+
+def run(env, actions, td=None):
+    td = env.reset() if td is None else td
+    outs = [td.clone()]
+    for a in actions:
+        td["action"] = a
+        td = env.step(td)["next"].clone()
+        outs.append(td)
+    return outs
+
+
+# --- DeltaActionClip ----------------------------------------------------------------------------
+def test_delta_contract_and_bounds():
+    raw = RecordingEnv(HAND)
+    env = TransformedEnv(raw, DeltaActionClip(0.1))
+    check_env_specs(env)
+    assert env.action_spec.shape == (20,)
+    assert (env.action_spec.space.low == -1).all() and (env.action_spec.space.high == 1).all()
+    start = torch.linspace(-1.3, 1.3, 20)  # joints can sit slightly outside the control range
+    raw.overrides = {keys.ACTUATOR_POS: start}
+    td = env.reset()
+    torch.testing.assert_close(td[keys.CTRL_TARGET], start.clamp(-1, 1))  # restart from the joints
+    raw.overrides = {}
+    raw.received.clear()
+    actions = rand_actions(60, 20)
+    actions[:20] = 1.0  # saturate on the way up
+    outs = run(env, actions, td)
+    sent = torch.stack(raw.received)
+    previous = torch.cat([start.clamp(-1, 1)[None], sent[:-1]])
+    expected = (previous + 0.1 * actions).clamp(-1, 1)
+    torch.testing.assert_close(sent, expected)
+    assert (sent - previous).abs().max() <= 0.1 + 1e-6
+    assert (sent.abs() <= 1).all()
+    torch.testing.assert_close(outs[-1][keys.CTRL_TARGET], sent[-1])
+
+
+def test_delta_half_range_in_radians_on_the_real_env():
+    env = make_base_env("cube", seed=0)
+    env.append_transform(DeltaActionClip(0.1))
+    mj = env.base_env._env.unwrapped
+    td = env.reset()
+    ctrl = [HAND.to_angles(td[keys.CTRL_TARGET].numpy())]
+    for a in rand_actions(20, 20):
+        td["action"] = a
+        td = env.step(td)["next"]
+        ctrl.append(mj.data.ctrl.copy())
+    steps = torch.as_tensor(np.stack(ctrl)).diff(dim=0).abs()
+    assert (steps <= 0.1 * torch.as_tensor(HAND.ctrl_half_range) + 1e-6).all()
+
+
+def test_delta_partial_reset_keeps_the_others():
+    raw = RecordingEnv(HAND, batch_size=(3,))
+    env = TransformedEnv(raw, DeltaActionClip(0.2))
+    td = env.reset()
+    td["action"] = torch.ones(3, 20)
+    td = env.step(td)["next"]
+    torch.testing.assert_close(td[keys.CTRL_TARGET], torch.full((3, 20), 0.2))
+    raw.overrides = {keys.ACTUATOR_POS: torch.full((20,), -0.5)}
+    out = env.reset(td.set("_reset", torch.tensor([[True], [False], [False]])))
+    assert torch.allclose(out[keys.CTRL_TARGET][0], torch.tensor(-0.5))
+    assert torch.allclose(out[keys.CTRL_TARGET][1:], torch.tensor(0.2))
+
+
+def test_delta_bad_input():
+    with pytest.raises(ValueError, match="max_delta=0"):
+        DeltaActionClip(0.0)
+    env = TransformedEnv(RecordingEnv(HAND), Compose(SynergyProjection("adhoc"), DeltaActionClip(0.1, position_key=keys.ACTUATOR_POS)))
+    with pytest.raises(ValueError, match="has 20 entries but the action below it has 7"):
+        env.reset()
+
+
+# --- SynergyProjection --------------------------------------------------------------------------
+@pytest.mark.parametrize("synergy", ALL_SYNERGIES)
+def test_synergy_contract(synergy):
+    env = TransformedEnv(RecordingEnv(HAND, batch_size=(2,)), SynergyProjection(synergy))
+    check_env_specs(env)
+    k = {"adhoc": 7, "human": 6, "full18": 18, "full20": 20}[synergy]
+    assert env.action_spec.shape == (2, k)
+    assert env.reset()[keys.SYNERGY_POS].shape == (2, k)
+
+
+def adhoc_env(rest=None):
+    raw = RecordingEnv(HAND, rest_ctrl=rest)
+    return raw, TransformedEnv(raw, SynergyProjection("adhoc"))
+
+
+def test_adhoc_inputs_move_exactly_their_group():
+    raw, env = adhoc_env()
+    td = env.reset()
+    td["action"] = torch.zeros(7)
+    env.step(td)
+    base = raw.received[-1]
+    for i, (parent, children) in enumerate(ADHOC_GROUPS.items()):
+        td["action"] = torch.zeros(7)
+        td["action"][i] = 0.7
+        env.step(td)
+        moved = {NAMES[j] for j in torch.nonzero(raw.received[-1] != base).flatten().tolist()}
+        assert moved == {parent, *(c for c, _ in children)}, parent
+
+
+def test_adhoc_couplings_hold_in_joint_angle_and_held_joints_stay():
+    rest = torch.rand(20, generator=GEN) * 2 - 1
+    raw, env = adhoc_env(rest)
+    run(env, rand_actions(50, 7) * 1.5)  # out-of-range actions too: the projection clips z
+    sent = torch.stack(raw.received)
+    angles = torch.as_tensor(HAND.to_angles(sent.numpy()))
+    for parent, children in ADHOC_GROUPS.items():
+        for child, alpha in children:
+            torch.testing.assert_close(angles[:, NAMES.index(child)], alpha * angles[:, NAMES.index(parent)], atol=1e-5, rtol=0)
+    held = [NAMES.index(n) for n in ADHOC_FIXED]
+    torch.testing.assert_close(sent[:, held], rest[held].expand(len(sent), -1))
+    assert (sent.abs() <= 1).all()
+    # The thumb input spans only where A_THJ0 = 0.7 * A_THJ1 is reachable: A_THJ1 in [-30, 0] deg.
+    thj1 = angles[:, NAMES.index("robot0:A_THJ1")]
+    assert thj1.max() <= 1e-6 and thj1.min() >= HAND.ctrl_low[NAMES.index("robot0:A_THJ1")] - 1e-6
+
+
+def test_human_synergies():
+    eig = human_eigengrasps()
+    assert eig.shape == (20, 20)
+    assert (eig[:, 0] == 0).all()  # wrist deviation is 0 in every component (README caveat)
+    for k in (1, 6, 20):
+        syn = make_synergy("human", num_synergies=k)
+        assert syn.matrix.shape == (20, k)
+        assert syn.matrix.abs().sum(-1).max() <= 1 + 1e-6  # bound that keeps delta steps bounded
+        # Scaled copies of the first k eigengrasps.
+        ratio = syn.matrix.T / eig[:k]
+        assert torch.allclose(ratio[eig[:k] != 0], ratio[eig[:k] != 0].flatten()[0])
+    for bad in (0, 21):
+        with pytest.raises(ValueError, match=f"num_synergies={bad} out of range: human synergies have 1 to 20"):
+            make_synergy("human", num_synergies=bad)
+
+
+def test_full_synergies():
+    rest = torch.rand(20, generator=GEN) * 2 - 1
+    raw = RecordingEnv(HAND, rest_ctrl=rest)
+    env = TransformedEnv(raw, SynergyProjection("full18"))
+    run(env, rand_actions(5, 18))
+    sent = torch.stack(raw.received)
+    wrist = torch.as_tensor(HAND.wrist_index)
+    torch.testing.assert_close(sent[:, wrist], rest[wrist].expand(5, -1))
+    raw = RecordingEnv(HAND)
+    env = TransformedEnv(raw, SynergyProjection("full20"))
+    actions = rand_actions(5, 20)
+    run(env, actions)
+    torch.testing.assert_close(torch.stack(raw.received), actions)
+
+
+def test_user_matrix_and_errors():
+    matrix = torch.zeros(3, 20)
+    matrix[0, 3] = matrix[1, 6] = matrix[2, 9] = 1.0
+    env = TransformedEnv(RecordingEnv(HAND), SynergyProjection(matrix, num_synergies=2))
+    assert env.action_spec.shape == (2,)
+    with pytest.raises(ValueError, match="must be k x 20.*got shape \\(3, 18\\)"):
+        SynergyProjection(torch.zeros(3, 18))
+    with pytest.raises(ValueError, match="num_synergies=4 out of range"):
+        SynergyProjection(matrix, num_synergies=4)
+    with pytest.raises(ValueError, match="'adhoc' has exactly 7 inputs"):
+        SynergyProjection("adhoc", num_synergies=5)
+    with pytest.raises(ValueError, match="unknown synergy 'pca'"):
+        SynergyProjection("pca")
+    stacked = TransformedEnv(RecordingEnv(HAND), Compose(SynergyProjection("adhoc"), SynergyProjection("human")))
+    with pytest.raises(ValueError, match="expects 7-D actions"):
+        stacked.action_spec
+
+
+# --- the composition make_env uses --------------------------------------------------------------
+@pytest.mark.parametrize("batch", [(), (4,)])
+def test_delta_over_adhoc_couplings_and_bound_at_every_step(batch):
+    raw = RecordingEnv(HAND, batch_size=batch)
+    raw.overrides = {keys.ACTUATOR_POS: torch.rand(20, generator=GEN) * 2 - 1}  # off the synergy set
+    env = TransformedEnv(raw, Compose(SynergyProjection("adhoc"), DeltaActionClip(0.1)))
+    check_env_specs(env)
+    td = env.reset()
+    raw.overrides = {}
+    raw.received.clear()
+    z0 = td[keys.CTRL_TARGET]
+    reset_target = SynergyProjection("adhoc")._base(td) + z0 @ SynergyProjection("adhoc").matrix.T
+    actions = rand_actions(150, 7, batch)
+    actions[:40] = 1.0  # drive every group into its range limit
+    run(env, actions, td)
+    sent = torch.stack([reset_target.clamp(-1, 1), *raw.received])
+    angles = torch.as_tensor(HAND.to_angles(sent.numpy()))
+    for parent, children in ADHOC_GROUPS.items():
+        for child, alpha in children:
+            torch.testing.assert_close(angles[..., NAMES.index(child)], alpha * angles[..., NAMES.index(parent)], atol=1e-5, rtol=0)
+    assert sent.diff(dim=0).abs().max() <= 0.1 + 1e-6  # the bound holds on what the env receives
+    assert (sent[40] == sent[39]).any()  # and the groups did reach their limits
+
+
+@pytest.mark.parametrize("synergy", ["human", "full18"])
+def test_delta_over_other_synergies_is_bounded(synergy):
+    raw = RecordingEnv(HAND)
+    env = TransformedEnv(raw, Compose(SynergyProjection(synergy), DeltaActionClip(0.1)))
+    k = env.action_spec.shape[-1]
+    run(env, rand_actions(60, k))
+    assert torch.stack(raw.received).diff(dim=0).abs().max() <= 0.1 + 1e-6
+
+
+# --- StateConcat --------------------------------------------------------------------------------
+def test_state_concat_layout_and_previous_touch():
+    raw = RecordingEnv(HAND)
+    env = TransformedEnv(raw, StateConcat())
+    check_env_specs(env)
+    first = torch.rand(92, generator=GEN)
+    raw.overrides = {keys.TOUCH: first}
+    td = env.reset()
+    torch.testing.assert_close(td[keys.TOUCH_PREV], first)
+    second = torch.rand(92, generator=GEN)
+    raw.overrides = {keys.TOUCH: second}
+    td["action"] = torch.zeros(20)
+    out = env.step(td)["next"]
+    torch.testing.assert_close(out[keys.TOUCH_PREV], first)
+    expected = torch.cat([out[k] for k in DEFAULT_LAYOUT])
+    torch.testing.assert_close(out[keys.STATE], expected)
+    assert out[keys.STATE].shape == (245,)
+    assert all(k in out.keys() for k in DEFAULT_LAYOUT)  # the named observations stay
+
+
+def test_state_concat_errors():
+    with pytest.raises(ValueError, match="repeat an entry"):
+        StateConcat([keys.TOUCH, keys.TOUCH])
+    env = TransformedEnv(RecordingEnv(HAND), StateConcat([keys.TOUCH, keys.GOAL_QUAT]))
+    with pytest.raises(ValueError, match="the env has no \\['goal_quat'\\]"):
+        env.observation_spec
