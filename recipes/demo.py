@@ -1,0 +1,57 @@
+"""Demo: build ``make_env`` and roll a random policy, with a progress bar and a summary.
+
+    python -m recipes.demo task=lift object=egg episodes=5 synergy=adhoc seed=0
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import torch
+from omegaconf import OmegaConf
+from tqdm import tqdm
+
+from torchhand import keys, make_env
+from torchhand.tasks import TASKS
+
+DEFAULTS = {"task": "lift", "object": "egg", "synergy": "adhoc", "episodes": 5, "seed": 0}
+
+
+def main(argv: list[str]) -> dict:
+    cfg = OmegaConf.merge(OmegaConf.create(DEFAULTS), OmegaConf.from_dotlist(argv))
+    unknown = set(cfg) - set(DEFAULTS)
+    if unknown:
+        raise SystemExit(f"unknown option(s) {sorted(unknown)}; options are {sorted(DEFAULTS)} (as key=value)")
+    torch.manual_seed(cfg.seed)
+    env = make_env(cfg.task, cfg.object, synergy=cfg.synergy, seed=cfg.seed)
+    metric_key = TASKS[cfg.task].metric_key
+    returns, metrics, steps = [], [], 0
+    start = time.perf_counter()
+    with tqdm(total=cfg.episodes, desc=f"{cfg.task}/{cfg.object} random policy", unit="ep") as bar:
+        for _ in range(cfg.episodes):
+            td = env.rollout(10_000)  # ends at the episode's end (max_steps) or a drop
+            steps += td.shape[0]
+            returns.append(td["next", keys.EPISODE_REWARD][-1].item())
+            metric = td["next", metric_key].float()
+            metrics.append(metric.mean().item() if metric_key == keys.OFF_PALM else metric[-1].item())
+            bar.set_postfix(reward=f"{returns[-1]:.1f}", **{metric_key: f"{metrics[-1]:.2f}"})
+            bar.update()
+    elapsed = time.perf_counter() - start
+    r, m = torch.tensor(returns), torch.tensor(metrics)
+    summary = {
+        "episodes": cfg.episodes,
+        "steps": steps,
+        "steps_per_s": steps / elapsed,
+        "episode_reward_mean": r.mean().item(),
+        "episode_reward_std": r.std().item() if len(r) > 1 else 0.0,
+        f"{metric_key}_mean": m.mean().item(),
+    }
+    print(f"\n{cfg.task} / {cfg.object} / synergy={cfg.synergy} ({env.action_spec.shape[-1]}-D actions), random policy")
+    for name, value in summary.items():
+        print(f"  {name:<24} {value:10.3f}" if isinstance(value, float) else f"  {name:<24} {value:10d}")
+    return summary
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

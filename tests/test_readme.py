@@ -1,0 +1,45 @@
+"""The README's two commands: CI runs the test command verbatim, and the commands stay runnable."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def readme_commands():
+    text = (ROOT / "README.md").read_text()
+    first_screen = text.split("---")[0]
+    return re.findall(r"```bash\n(.+?)\n```", first_screen)
+
+
+def test_readme_has_exactly_two_commands_and_ci_runs_the_test_one():
+    commands = readme_commands()
+    assert len(commands) == 2, commands
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert commands[1] in ci.splitlines(), "CI must run the README's test command verbatim"
+    assert "pytest" in commands[1]
+
+
+def test_main_job_runs():
+    main_job = readme_commands()[0].split("&& ")[-1]
+    assert main_job.startswith("python -m recipes.")
+    args = main_job.split()[1:] + ["episodes=1"]
+    out = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "episode_reward_mean" in out.stdout
+
+
+def test_demo_rejects_unknown_options():
+    out = subprocess.run([sys.executable, "-m", "recipes.demo", "colour=red"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0 and "unknown option(s) ['colour']" in out.stderr
+
+
+@pytest.mark.parametrize("snippet", [0, 1])
+def test_readme_python_examples_run(snippet):
+    text = (ROOT / "README.md").read_text()
+    code = re.findall(r"```python\n(.+?)\n```", text, flags=re.S)[snippet]
+    exec(compile(code, f"README.md python block {snippet}", "exec"), {})
