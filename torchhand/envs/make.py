@@ -17,9 +17,20 @@ CONTROLS = ("delta", "absolute")
 _BASE_OPTIONS = frozenset(inspect.signature(make_base_env).parameters) - {"object", "backend", "seed"}
 
 
-def state_layout(task: str) -> tuple[str, ...]:
-    """The ``state`` layout ``make_env`` uses for ``task``: eq. (3.3), plus the goal for rotate."""
-    return (*DEFAULT_LAYOUT, keys.GOAL_QUAT) if task == "rotate" else DEFAULT_LAYOUT
+def state_layout(task: str, goal_in_state: bool | None = None) -> tuple[str, ...]:
+    """The ``state`` layout ``make_env`` uses: eq. (3.3), plus the goal for rotate (Table 4.3).
+
+    Examples:
+        >>> state_layout("rotate")[-1]
+        'goal_quat'
+        >>> len(state_layout("rotate", goal_in_state=False))
+        6
+    """
+    if goal_in_state is None:
+        goal_in_state = task == "rotate"
+    if goal_in_state and task != "rotate":
+        raise ValueError(f"goal_in_state=True: the {task!r} task has no goal; only 'rotate' does")
+    return (*DEFAULT_LAYOUT, keys.GOAL_QUAT) if goal_in_state else DEFAULT_LAYOUT
 
 
 def make_env(
@@ -32,6 +43,7 @@ def make_env(
     max_delta: float = 0.1,
     backend: str = "gym",
     seed: int | None = None,
+    goal_in_state: bool | None = None,
     **task_options,
 ) -> HandEnv:
     """The standard env: base env -> task -> state -> synergy -> relative control -> episode reward.
@@ -57,6 +69,7 @@ def make_env(
         max_delta: the relative-control step bound (thesis: 0.1).
         backend: see :func:`~torchhand.envs.make_base_env`.
         seed: seeds the env and its random tasks.
+        goal_in_state: append ``goal_quat`` to ``state`` (default: for rotate, as in Table 4.3).
         **task_options: base-env options (``max_steps``, ``touch``, ``randomize_position``,
             ``randomize_orientation``, ``position_std``, ``initial_wrist``) override the task's
             thesis defaults (Table 4.3); the rest go to the task (``weights``, ``axis``, ...).
@@ -80,7 +93,7 @@ def make_env(
     except TypeError as err:  # an unknown keyword: say which ones the user can pass
         allowed = sorted(_BASE_OPTIONS | set(inspect.signature(TASKS[task]).parameters) - {"hand", "kwargs"})
         raise TypeError(f"make_env({task!r}): {err}; options are {allowed}") from None
-    env.append_transform(StateConcat(state_layout(task)))
+    env.append_transform(StateConcat(state_layout(task, goal_in_state)))
     env.append_transform(SynergyProjection(synergy, num_synergies=num_synergies, hand=env.hand))
     if control == "delta":
         env.append_transform(DeltaActionClip(max_delta))

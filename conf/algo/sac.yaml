@@ -1,0 +1,25 @@
+# SAC: Table 4.1 (2 x 256, replay buffer 10000); the rest from torchrl's SAC reference.
+name: sac
+hidden_sizes: [256, 256]
+frames_per_batch: 1000
+init_random_frames: 25000
+utd_ratio: 1.0                     # gradient updates per collected frame
+batch_size: 256
+buffer_size: 10000
+gamma: 0.99
+max_grad_norm: null
+loss:
+  _target_: torchrl.objectives.SACLoss
+  _partial_: true
+  num_qvalue_nets: 2
+  loss_function: l2
+  alpha_init: 1.0
+  delay_qvalue: true
+target_update:
+  _target_: torchrl.objectives.SoftUpdate
+  _partial_: true
+  eps: 0.995
+optimizer:
+  _target_: torch.optim.Adam
+  _partial_: true
+  lr: 3.0e-4

@@ -1,0 +1,37 @@
+# torchhand training config. One group per axis; see docs/configs.md.
+defaults:
+  - _self_             # first, so that the groups below (experiment, debug) override these keys
+  - task: lift
+  - object: cube
+  - algo: ppo
+  - fm: "off"          # quoted: unquoted on/off are YAML booleans
+  - synergy: adhoc
+  - env: default
+  - logger: tensorboard
+  - experiment: null   # thesis experiments (conf/experiment/*.yaml)
+  - debug: null        # debug=smoke shrinks everything for tests and quick looks
+  - override hydra/launcher: basic
+
+seed: 0
+total_frames: ${task.total_frames}  # Table 4.3, per task
+device: cpu
+eval_episodes: 20                   # episodes per policy in the end-of-training evaluation
+run_dir: ${hydra:runtime.output_dir}
+checkpoint_every: 50000             # frames between periodic checkpoints (shrinks for short runs)
+log_every: 1                        # collector batches between TensorBoard writes
+resume: false                       # continue <run_dir>/checkpoints/last.pt
+checkpoint: null                    # or continue this checkpoint (into its own run directory)
+init_from: null                     # start a new run from this checkpoint's policy (curriculum)
+progress: true                      # tqdm progress bar
+
+hydra:
+  run:
+    dir: outputs/${task.name}-${object.name}-${algo.name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [hydra.launcher.n_jobs, progress]

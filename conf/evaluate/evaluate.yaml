@@ -1,0 +1,14 @@
+# Its own config root (not conf/), so that object=pen is a value here, not the object group.
+# python -m recipes.evaluate checkpoint=PATH object=pen episodes=100
+checkpoint: ???        # a .pt file under a run's checkpoints/
+object: null           # default: the object the policy was trained on
+episodes: 100
+seed: 0
+out: null              # default: eval.json in the checkpoint's run directory (other objects kept)
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,2 @@
+name: adhoc
+num_synergies: null

@@ -1,0 +1,2 @@
+name: full18
+num_synergies: null

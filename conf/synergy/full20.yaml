@@ -1,0 +1,2 @@
+name: full20
+num_synergies: null

@@ -1,0 +1,2 @@
+name: human
+num_synergies: 6

@@ -1,0 +1,20 @@
+"""Train a controller: ``python -m recipes.train task=lift object=egg algo=ppo``.
+
+Thin on purpose: Hydra composes ``conf/config.yaml``; ``torchhand.training.train`` does the work.
+"""
+
+import hydra
+from omegaconf import DictConfig
+
+from torchhand.training import train
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def main(cfg: DictConfig) -> float:
+    metrics = train(cfg)
+    # Returned for Hydra sweepers that optimise a value: the trained policy's key metric.
+    return next((v for k, v in metrics.items() if k.startswith("eval/trained/") and "episode_reward" not in k), 0.0)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,51 @@
+"""Actor, value and Q networks as TorchRL modules (thesis Table 4.1: 2 hidden layers of 256)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict.nn import NormalParamExtractor, TensorDictModule
+from torch import nn
+from torchrl.data import Bounded
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+
+from torchhand import keys
+
+
+def make_actor(obs_key: str, obs_dim: int, action_spec: Bounded, hidden_sizes: Sequence[int] = (256, 256)) -> ProbabilisticActor:
+    """A tanh-Gaussian policy over ``obs_key`` for a bounded action (the env's ``action_spec``).
+
+    Examples:
+        >>> from torchrl.data import Bounded
+        >>> actor = make_actor("state", 245, Bounded(-1.0, 1.0, shape=(7,)))
+        >>> from tensordict import TensorDict
+        >>> actor(TensorDict({"state": torch.zeros(245)}))["action"].shape
+        torch.Size([7])
+    """
+    act_dim = action_spec.shape[-1]
+    net = nn.Sequential(
+        MLP(in_features=obs_dim, out_features=2 * act_dim, num_cells=list(hidden_sizes), activation_class=nn.Tanh),
+        NormalParamExtractor(scale_mapping="biased_softplus_1.0"),
+    )
+    module = TensorDictModule(net, in_keys=[obs_key], out_keys=["loc", "scale"])
+    return ProbabilisticActor(
+        module,
+        in_keys=["loc", "scale"],
+        spec=action_spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high},
+        return_log_prob=True,
+    )
+
+
+def make_value(obs_key: str, obs_dim: int, hidden_sizes: Sequence[int] = (256, 256)) -> ValueOperator:
+    """A state-value network V(obs) for PPO's critic."""
+    net = MLP(in_features=obs_dim, out_features=1, num_cells=list(hidden_sizes), activation_class=nn.Tanh)
+    return ValueOperator(net, in_keys=[obs_key])
+
+
+def make_qvalue(obs_key: str, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int] = (256, 256)) -> ValueOperator:
+    """A Q network Q(obs, action) for SAC."""
+    net = MLP(in_features=obs_dim + act_dim, out_features=1, num_cells=list(hidden_sizes), activation_class=nn.ReLU)
+    return ValueOperator(net, in_keys=[obs_key, keys.ACTION])

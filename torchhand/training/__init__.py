@@ -1,0 +1,7 @@
+"""Training and evaluation: ``train(cfg)`` and the pieces it is made of."""
+
+from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
+from torchhand.training.evaluate import evaluate_policy
+from torchhand.training.train import evaluate_checkpoint, evaluate_run, train
+
+__all__ = ["check_compatible", "evaluate_checkpoint", "evaluate_policy", "evaluate_run", "load_checkpoint", "save_checkpoint", "train"]

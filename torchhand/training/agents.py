@@ -1,0 +1,142 @@
+"""PPO and SAC agents: TorchRL losses, value estimators and replay buffers, configured by Hydra.
+
+No PPO or SAC math is written here: ``ClipPPOLoss`` + ``GAE`` and ``SACLoss`` + ``SoftUpdate`` come
+from ``torchrl.objectives``; the agents only wire networks, optimizers and minibatching.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig
+from tensordict import TensorDictBase
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+from torchrl.objectives import ValueEstimators
+
+from torchhand.models import make_actor, make_qvalue, make_value
+
+
+def _loss_terms(loss_td: TensorDictBase) -> dict[str, torch.Tensor]:
+    return {k: v for k, v in loss_td.items() if k.startswith("loss_")}
+
+
+class PPOAgent:
+    """ClipPPOLoss with GAE advantages, several epochs of shuffled minibatches per batch."""
+
+    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int):
+        self.cfg = cfg
+        self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes)
+        self.critic = make_value(obs_key, obs_dim, cfg.hidden_sizes)
+        self.loss = instantiate(cfg.loss)(actor_network=self.actor, critic_network=self.critic)
+        self.gae = instantiate(cfg.gae)(value_network=self.critic)
+        self.optimizer = instantiate(cfg.optimizer)(self.loss.parameters())
+        self.lr = self.optimizer.param_groups[0]["lr"]
+        self.buffer = ReplayBuffer(
+            storage=LazyTensorStorage(cfg.frames_per_batch),
+            sampler=SamplerWithoutReplacement(),
+            batch_size=cfg.minibatch_size,
+        )
+
+    @property
+    def policy(self):
+        return self.actor
+
+    def modules(self) -> dict[str, torch.nn.Module]:
+        return {"actor": self.actor, "critic": self.critic}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"optimizer": self.optimizer}
+
+    def update(self, batch: TensorDictBase, progress: float) -> dict[str, float]:
+        with torch.no_grad():
+            self.gae(batch)
+        self.buffer.empty()
+        self.buffer.extend(batch.reshape(-1))
+        if self.cfg.anneal_lr:
+            for group in self.optimizer.param_groups:
+                group["lr"] = self.lr * max(1.0 - progress, 0.0)
+        n_minibatches = max(1, math.ceil(batch.numel() / self.cfg.minibatch_size))
+        sums: dict[str, float] = {}
+        for _ in range(self.cfg.epochs):
+            for _ in range(n_minibatches):
+                out = self.loss(self.buffer.sample())
+                terms = _loss_terms(out)
+                total = sum(terms.values())
+                self.optimizer.zero_grad()
+                total.backward()
+                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+                self.optimizer.step()
+                for k, v in terms.items():
+                    sums[k] = sums.get(k, 0.0) + v.item()
+        n = self.cfg.epochs * n_minibatches
+        stats = {k.removeprefix("loss_"): v / n for k, v in sums.items()}
+        stats["lr"] = self.optimizer.param_groups[0]["lr"]
+        return stats
+
+
+class SACAgent:
+    """SACLoss with twin Q networks, SoftUpdate targets and a uniform replay buffer."""
+
+    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int):
+        self.cfg = cfg
+        act_dim = action_spec.shape[-1]
+        self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes)
+        self.qvalue = make_qvalue(obs_key, obs_dim, act_dim, cfg.hidden_sizes)
+        self.loss = instantiate(cfg.loss)(actor_network=self.actor, qvalue_network=self.qvalue, action_spec=action_spec)
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+        self.target_update = instantiate(cfg.target_update)(self.loss)
+        make_opt = instantiate(cfg.optimizer)
+        self.optimizer_actor = make_opt(list(self.loss.actor_network_params.flatten_keys().values()))
+        self.optimizer_critic = make_opt(list(self.loss.qvalue_network_params.flatten_keys().values()))
+        self.optimizer_alpha = make_opt([self.loss.log_alpha])
+        self.buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+
+    @property
+    def policy(self):
+        return self.actor
+
+    def modules(self) -> dict[str, torch.nn.Module]:
+        # The loss module holds the Q networks, their targets and log(alpha).
+        return {"actor": self.actor, "loss": self.loss}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"actor": self.optimizer_actor, "critic": self.optimizer_critic, "alpha": self.optimizer_alpha}
+
+    def update(self, batch: TensorDictBase, progress: float) -> dict[str, float]:
+        self.buffer.extend(batch.reshape(-1))
+        if len(self.buffer) < max(self.cfg.batch_size, self.cfg.init_random_frames):
+            return {}
+        n = max(1, int(batch.numel() * self.cfg.utd_ratio))
+        sums: dict[str, float] = {}
+        optimizers = self.optimizers().values()
+        for _ in range(n):
+            out = self.loss(self.buffer.sample())
+            terms = _loss_terms(out)
+            total = sum(terms.values())  # SACLoss detaches across terms: one backward trains all three
+            for opt in optimizers:
+                opt.zero_grad()
+            total.backward()
+            if self.cfg.max_grad_norm:
+                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+            for opt in optimizers:
+                opt.step()
+            self.target_update.step()
+            for k, v in terms.items():
+                sums[k] = sums.get(k, 0.0) + v.item()
+        stats = {k.removeprefix("loss_"): v / n for k, v in sums.items()}
+        stats["alpha"] = self.loss.log_alpha.exp().item()
+        return stats
+
+
+AGENTS = {"ppo": PPOAgent, "sac": SACAgent}
+
+
+def make_agent(cfg: DictConfig, env, obs_key: str):
+    """The agent named by ``cfg.algo.name`` for ``env``'s action and ``obs_key`` observation."""
+    if cfg.algo.name not in AGENTS:
+        raise ValueError(f"unknown algo {cfg.algo.name!r}; choose one of: {', '.join(map(repr, AGENTS))}")
+    obs_dim = int(env.observation_spec[obs_key].shape[-1])
+    return AGENTS[cfg.algo.name](cfg.algo, env.action_spec, obs_key, obs_dim)

@@ -1,0 +1,79 @@
+"""Checkpoints: written atomically, read without unpickling arbitrary objects, checked for fit.
+
+A checkpoint is a plain dict of tensors, numbers and strings (``torch.load(weights_only=True)``
+reads it): ``meta`` (task, object, algo, action size, observation layout, frames done, the resolved
+config as YAML), ``modules`` and ``optimizers`` (state dicts) and ``rng`` (torch's generator state).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import zipfile
+from pathlib import Path
+
+import torch
+
+CHECKPOINT_VERSION = 1
+#: what must agree between a checkpoint and the env it is loaded into
+LAYOUT_FIELDS = ("task", "action_dim", "obs_key", "obs_layout")
+
+
+def save_checkpoint(path: str | Path, payload: dict) -> Path:
+    """Write ``payload`` to ``path`` atomically: a temp file, flushed to disk, then renamed.
+
+    A crash or kill at any moment leaves either the previous file or the new one, never half a file.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        torch.save({"version": CHECKPOINT_VERSION, **payload}, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    """Read a checkpoint written by :func:`save_checkpoint`, with ``weights_only=True``.
+
+    Raises:
+        FileNotFoundError: no file at ``path``.
+        ValueError: the file is truncated, corrupted, or not a torchhand checkpoint.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"no checkpoint at {path}: pass the path of a .pt file under a run's checkpoints/ directory"
+        )
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError) as err:
+        raise ValueError(
+            f"checkpoint {path} is truncated or corrupted ({type(err).__name__}: {str(err)[:200]}); "
+            f"use an earlier one from {path.parent} or retrain"
+        ) from None
+    if not isinstance(payload, dict) or "meta" not in payload or "modules" not in payload:
+        raise ValueError(f"{path} is not a torchhand checkpoint (no 'meta'/'modules' entries)")
+    return payload
+
+
+def check_compatible(saved: dict, current: dict, *, source: str = "checkpoint") -> None:
+    """Raise a ``ValueError`` naming every layout field where ``saved`` and ``current`` differ."""
+    diffs = [
+        f"{field}: {source} has {saved.get(field)!r}, this env has {current.get(field)!r}"
+        for field in LAYOUT_FIELDS
+        if _norm(saved.get(field)) != _norm(current.get(field))
+    ]
+    if diffs:
+        raise ValueError(
+            f"the {source} does not fit this env:\n  " + "\n  ".join(diffs)
+            + "\nuse the task, synergy and state layout it was trained with"
+        )
+
+
+def _norm(value):
+    if isinstance(value, (list, tuple)):
+        return [_norm(v) for v in value]
+    return value

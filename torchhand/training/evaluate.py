@@ -1,0 +1,98 @@
+"""Evaluation in the format of thesis Table 4.4: key metric and episode reward, trained vs random."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from torchhand import keys
+from torchhand.tasks import TASKS
+
+#: what each task's key metric means per episode
+METRIC_NAMES = {
+    "explore": "distinct orientations per episode",
+    "rotate": "goals per episode",
+    "lift": "share of steps off the palm",
+    "stabilize": "episode length (steps)",
+}
+
+
+def episode_metric(task: str, episode) -> float:
+    """The task's key metric for one episode's rollout (``episode["next", ...]``)."""
+    values = episode["next", TASKS[task].metric_key].float()
+    if task == "lift":
+        return values.mean().item()
+    return values[-1].item()
+
+
+def _stats(values: list[float]) -> dict:
+    t = torch.tensor(values, dtype=torch.float64)
+    return {"mean": t.mean().item(), "std": t.std(unbiased=False).item(), "max": t.max().item(), "min": t.min().item()}
+
+
+@torch.no_grad()
+def evaluate_policy(env, policy, episodes: int, task: str) -> dict:
+    """Run ``episodes`` episodes; ``policy=None`` acts uniformly at random (the untrained baseline).
+
+    The trained policy acts deterministically (the mode of its tanh-Gaussian).
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes} must be >= 1")
+    metrics, rewards, lengths = [], [], []
+    max_steps = 100_000  # episodes end at the task's max_steps or a drop
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(episodes):
+            episode = env.rollout(max_steps, policy=policy, break_when_any_done=True)
+            metrics.append(episode_metric(task, episode))
+            rewards.append(episode["next", keys.EPISODE_REWARD][-1].item())
+            lengths.append(int(episode.shape[-1]))
+    return {
+        "metric": _stats(metrics),
+        "episode_reward": _stats(rewards),
+        "episode_length": _stats(lengths),
+        "episodes": episodes,
+    }
+
+
+def format_table(task: str, results: dict) -> str:
+    """Markdown table: rows metric / reward / max, columns trained / random."""
+    cols = [c for c in ("trained", "random") if c in results]
+    lines = [f"| {task} | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    lines.append(f"| key metric ({METRIC_NAMES[task]}) | " + " | ".join(_pm(results[c]["metric"]) for c in cols) + " |")
+    lines.append("| max | " + " | ".join(f"{results[c]['metric']['max']:.3g}" for c in cols) + " |")
+    lines.append("| episode reward | " + " | ".join(_pm(results[c]["episode_reward"]) for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def _pm(s: dict) -> str:
+    return f"{s['mean']:.3g} ± {s['std']:.3g}"
+
+
+def write_eval(path: str | Path, object: str, entry: dict, **header) -> dict:
+    """Merge ``entry`` as ``results[object]`` into the eval JSON at ``path`` (atomic rewrite).
+
+    Evaluations on other objects already in the file are kept.
+    """
+    path = Path(path)
+    data = json.loads(path.read_text()) if path.is_file() else {}
+    data.update(header)
+    data.setdefault("results", {})[object] = entry
+    if not all(math.isfinite(v) for v in _numbers(entry)):
+        raise ValueError(f"evaluation produced non-finite numbers: {entry}")
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+    return data
+
+
+def _numbers(obj):
+    if isinstance(obj, dict):
+        for v in obj.values():
+            yield from _numbers(v)
+    elif isinstance(obj, (int, float)) and not isinstance(obj, bool):
+        yield float(obj)

@@ -1,0 +1,245 @@
+"""``train(cfg)``: collect with a TorchRL collector, update PPO or SAC, log, checkpoint, evaluate.
+
+No Hydra import here: ``recipes/train.py`` composes the config and calls this; tests call it directly.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+from torchrl.collectors import Collector
+
+from torchhand import keys
+from torchhand.tasks import TASKS
+from torchhand.training.agents import make_agent
+from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
+from torchhand.training.config import fit_budget
+from torchhand.training.envs import env_from_cfg, layout, obs_norm_of
+from torchhand.training.evaluate import evaluate_policy, format_table, write_eval
+from torchhand.training.logging import RunLogger
+
+EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
+
+
+def batch_stats(batch, task: str) -> dict[str, float]:
+    """Scalars of one collector batch: ``train/*`` and ``reward/<term>``."""
+    nxt = batch["next"]
+    stats = {"train/reward": nxt[keys.REWARD].mean().item()}
+    done = nxt[keys.DONE].squeeze(-1)
+    metric_key = TASKS[task].metric_key
+    if done.any():
+        stats["train/episode_reward"] = nxt[keys.EPISODE_REWARD][done].mean().item()
+        stats["train/episode_length"] = nxt[keys.STEP_COUNT][done].float().mean().item()
+    if task == "lift":
+        stats[f"train/{metric_key}"] = nxt[metric_key].float().mean().item()
+    elif done.any():
+        stats[f"train/{metric_key}"] = nxt[metric_key][done].float().mean().item()
+    for term in TASKS[task].default_weights:
+        stats[f"reward/{term}"] = nxt[keys.reward_term(term)].mean().item()
+    return stats
+
+
+class Run:
+    """A training run's directory layout."""
+
+    def __init__(self, run_dir: str | Path):
+        self.dir = Path(run_dir)
+        self.checkpoints = self.dir / "checkpoints"
+        self.last = self.checkpoints / "last.pt"
+        self.eval_json = self.dir / "eval.json"
+
+
+def _payload(cfg, agent, env, frames: int) -> dict:
+    norm = obs_norm_of(env)
+    modules = {name: m.state_dict() for name, m in agent.modules().items()}
+    if norm is not None:
+        modules["obs_norm"] = norm.state_dict()
+    return {
+        "meta": {
+            **layout(env, cfg.task.name),
+            "object": cfg.object.name,
+            "algo": cfg.algo.name,
+            "synergy": cfg.synergy.name,
+            "frames": frames,
+            "total_frames": int(cfg.total_frames),
+            "config": OmegaConf.to_yaml(cfg),
+        },
+        "modules": modules,
+        "optimizers": {name: o.state_dict() for name, o in agent.optimizers().items()},
+        "rng": {"torch": torch.get_rng_state()},
+    }
+
+
+def load_policy_into(payload: dict, agent, env, *, with_optimizers: bool) -> None:
+    """Load a checkpoint's networks (and optimizers) into ``agent`` and its obs norm into ``env``."""
+    for name, module in agent.modules().items():
+        module.load_state_dict(payload["modules"][name])
+    norm = obs_norm_of(env)
+    if norm is not None and "obs_norm" in payload["modules"]:
+        norm.load_state_dict(payload["modules"]["obs_norm"])
+    if with_optimizers:
+        for name, opt in agent.optimizers().items():
+            opt.load_state_dict(payload["optimizers"][name])
+
+
+def _resolve_start(cfg) -> tuple[Run, Path | None]:
+    if cfg.checkpoint:
+        path = Path(cfg.checkpoint)
+        return Run(path.resolve().parent.parent), path  # continue in the checkpoint's own run
+    run = Run(cfg.run_dir)
+    if cfg.resume:
+        if not run.last.is_file():
+            raise FileNotFoundError(
+                f"resume=true but there is no {run.last}; set run_dir (or hydra.run.dir) to the run to "
+                f"continue, pass checkpoint=PATH, or drop resume=true to start afresh"
+            )
+        return run, run.last
+    return run, None
+
+
+def train(cfg: DictConfig) -> dict:
+    """Train the configured agent; return the final metrics (``eval/...`` and ``train/...``)."""
+    cfg, notes = fit_budget(cfg)
+    if cfg.algo.name not in ("ppo", "sac"):
+        raise ValueError(f"unknown algo {cfg.algo.name!r}; choose 'ppo' or 'sac'")
+    run, resume_from = _resolve_start(cfg)
+    torch.manual_seed(cfg.seed)
+    task = cfg.task.name
+
+    payload = load_checkpoint(resume_from) if resume_from else None
+    frames = int(payload["meta"]["frames"]) if payload else 0
+    # A resumed run starts fresh episodes, seeded apart from the ones already played.
+    env = env_from_cfg(cfg, seed=cfg.seed + frames)
+    agent = make_agent(cfg, env, keys.STATE)
+    current = layout(env, task)
+    if payload:
+        check_compatible(payload["meta"], current)
+        load_policy_into(payload, agent, env, with_optimizers=True)
+        torch.set_rng_state(payload["rng"]["torch"])
+    elif cfg.init_from:
+        start = load_checkpoint(cfg.init_from)
+        check_compatible(start["meta"], current, source=f"init_from checkpoint {cfg.init_from}")
+        load_policy_into(start, agent, env, with_optimizers=False)
+
+    total = int(cfg.total_frames)
+    logger = RunLogger(run.dir, enabled=cfg.logger.backend == "tensorboard", purge_step=frames or None)
+    if frames == 0:
+        logger.text("config", OmegaConf.to_yaml(cfg))
+    metric_key = TASKS[task].metric_key
+    last_ckpt = frames
+    stats: dict[str, float] = {}
+    start_time = time.perf_counter()
+    collect_time = update_time = 0.0
+    if frames < total:
+        collector = Collector(
+            env,
+            agent.policy,
+            frames_per_batch=cfg.algo.frames_per_batch,
+            total_frames=total - frames,
+            init_random_frames=max(0, cfg.algo.get("init_random_frames", 0) - frames),
+            device=cfg.device,
+            auto_register_policy_transforms=False,  # the policy needs no env transform
+        )
+        bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
+        t0 = time.perf_counter()
+        for i, batch in enumerate(collector):
+            t1 = time.perf_counter()
+            frames += batch.numel()
+            losses = agent.update(batch, progress=frames / total)
+            t2 = time.perf_counter()
+            collector.update_policy_weights_()
+            collect_time += t1 - t0
+            update_time += t2 - t1
+            stats.update(batch_stats(batch, task))
+            fps = batch.numel() / max(t2 - t0, 1e-9)
+            if i % cfg.log_every == 0:
+                logger.scalars(
+                    {**stats, **{f"loss/{k}": v for k, v in losses.items()}, "perf/fps": fps,
+                     "perf/collect_s": t1 - t0, "perf/update_s": t2 - t1},
+                    frames,
+                )
+            if frames - last_ckpt >= cfg.checkpoint_every or frames >= total:
+                payload = _payload(cfg, agent, env, frames)
+                save_checkpoint(run.checkpoints / f"frames_{frames:09d}.pt", payload)
+                save_checkpoint(run.last, payload)
+                last_ckpt = frames
+            bar.update(batch.numel())
+            bar.set_postfix(
+                fps=f"{fps:.0f}",
+                reward=f"{stats.get('train/episode_reward', float('nan')):.2f}",
+                **{metric_key: f"{stats.get(f'train/{metric_key}', float('nan')):.3g}"},
+            )
+            t0 = time.perf_counter()
+        bar.close()
+        collector.shutdown()
+    elapsed = time.perf_counter() - start_time
+
+    results = evaluate_run(cfg, agent.policy, env, episodes=cfg.eval_episodes)
+    write_eval(run.eval_json, cfg.object.name, results, task=task, checkpoint=str(run.last), frames=frames)
+    final = {"frames": frames, **{k: v for k, v in stats.items()}}
+    for policy_name, res in results.items():
+        final[f"eval/{policy_name}/{metric_key}_mean"] = res["metric"]["mean"]
+        final[f"eval/{policy_name}/episode_reward_mean"] = res["episode_reward"]["mean"]
+    logger.scalars({k: v for k, v in final.items() if k.startswith("eval/")}, frames)
+    logger.hparams(cfg, {k: v for k, v in final.items() if k.startswith("eval/")})
+    logger.close()
+    _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results)
+    return final
+
+
+def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
+    """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
+    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET)
+    norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
+    if norm is not None and train_norm is not None:
+        norm.load_state_dict(train_norm.state_dict())
+        norm.freeze()
+    trained = evaluate_policy(env, policy, episodes, cfg.task.name)
+    random = evaluate_policy(env, None, episodes, cfg.task.name)
+    return {"trained": trained, "random": random}
+
+
+def evaluate_checkpoint(
+    checkpoint: str | Path, *, object: str | None = None, episodes: int = 100, seed: int = 0, out: str | Path | None = None
+) -> dict:
+    """Evaluate a checkpoint's policy (and a random one) on ``object`` (default: its own).
+
+    Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
+    ``results[object]``; evaluations of other objects in that file are kept.
+    """
+    payload = load_checkpoint(checkpoint)
+    cfg = OmegaConf.create(payload["meta"]["config"])
+    cfg.seed = seed
+    object = object or cfg.object.name
+    env = env_from_cfg(cfg, object=object, seed=seed)
+    check_compatible(payload["meta"], layout(env, cfg.task.name))
+    agent = make_agent(cfg, env, keys.STATE)
+    load_policy_into(payload, agent, env, with_optimizers=False)
+    norm = obs_norm_of(env)
+    if norm is not None:
+        norm.freeze()
+    results = {
+        "trained": evaluate_policy(env, agent.policy, episodes, cfg.task.name),
+        "random": evaluate_policy(env, None, episodes, cfg.task.name),
+    }
+    path = Path(out) if out else Path(checkpoint).resolve().parent.parent / "eval.json"
+    write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"])
+    print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")
+    print(format_table(cfg.task.name, results))
+    print(f"\nwritten {path}")
+    return results
+
+
+def _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results) -> None:
+    fps = frames / elapsed if elapsed > 0 and collect_time > 0 else float("nan")
+    print(f"\n=== {cfg.task.name} / {cfg.object.name} / {cfg.algo.name} / synergy={cfg.synergy.name} / fm={'on' if cfg.fm.enabled else 'off'} ===")
+    print(f"frames {frames}   time {elapsed:.0f} s   {fps:.0f} frames/s   (collect {collect_time:.0f} s, update {update_time:.0f} s)")
+    if notes:
+        print("fitted to the budget: " + "; ".join(notes))
+    print(f"\n{format_table(cfg.task.name, results)}\n")
+    print(f"run directory: {run.dir}\n  checkpoints: {run.checkpoints}\n  evaluation: {run.eval_json}")
+    print(f"  tensorboard --logdir {run.dir}" if cfg.logger.backend == "tensorboard" else "  (logging off)")
