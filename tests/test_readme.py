@@ -24,13 +24,13 @@ def test_readme_has_exactly_two_commands_and_ci_runs_the_test_one():
     assert "pytest" in commands[1]
 
 
-def test_main_job_runs():
+def test_main_job_runs(tmp_path):
     main_job = readme_commands()[0].split("&& ")[-1]
     assert main_job.startswith("python -m recipes.")
-    args = main_job.split()[1:] + ["episodes=1"]
+    args = main_job.split()[1:] + ["debug=smoke", "total_frames=1024", "eval_episodes=1", f"hydra.run.dir={tmp_path}"]
     out = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "episode_reward_mean" in out.stdout
+    assert (tmp_path / "checkpoints" / "last.pt").is_file() and (tmp_path / "eval.json").is_file()
 
 
 def test_demo_rejects_unknown_options():

@@ -49,7 +49,14 @@ def load_checkpoint(path: str | Path) -> dict:
         )
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
-    except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError) as err:
+    except pickle.UnpicklingError as err:
+        if "weights_only" in str(err).lower() or "weights only" in str(err).lower():
+            raise ValueError(
+                f"{path} holds objects other than tensors, numbers and strings; torchhand never unpickles "
+                f"arbitrary objects (weights_only=True): load only checkpoints torchhand wrote"
+            ) from None
+        raise ValueError(f"checkpoint {path} is truncated or corrupted ({err}); use an earlier one from {path.parent} or retrain") from None
+    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError) as err:
         raise ValueError(
             f"checkpoint {path} is truncated or corrupted ({type(err).__name__}: {str(err)[:200]}); "
             f"use an earlier one from {path.parent} or retrain"

@@ -31,8 +31,10 @@ def fit_budget(cfg: DictConfig) -> tuple[DictConfig, list[str]]:
         shrink(algo, "frames_per_batch", max(16, min(algo.frames_per_batch, total // 2 or 1)))
         shrink(algo, "minibatch_size", min(algo.minibatch_size, algo.frames_per_batch))
     else:
-        shrink(algo, "init_random_frames", min(algo.init_random_frames, total // 4))
         shrink(algo, "frames_per_batch", max(1, min(algo.frames_per_batch, total // 8 or 1)))
+        # The collector plays random actions for whole batches: keep the warm-up a whole number of them.
+        warmup = min(algo.init_random_frames, total // 4)
+        shrink(algo, "init_random_frames", math.ceil(warmup / algo.frames_per_batch) * algo.frames_per_batch if warmup else 0)
         shrink(algo, "batch_size", max(1, min(algo.batch_size, max(algo.init_random_frames, algo.frames_per_batch))))
         shrink(algo, "buffer_size", max(algo.buffer_size, algo.batch_size))
     fpb = algo.frames_per_batch

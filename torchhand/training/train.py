@@ -111,7 +111,7 @@ def train(cfg: DictConfig) -> dict:
     task = cfg.task.name
 
     payload = load_checkpoint(resume_from) if resume_from else None
-    frames = int(payload["meta"]["frames"]) if payload else 0
+    frames = start_frames = int(payload["meta"]["frames"]) if payload else 0
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
     env = env_from_cfg(cfg, seed=cfg.seed + frames)
     agent = make_agent(cfg, env, keys.STATE)
@@ -163,9 +163,9 @@ def train(cfg: DictConfig) -> dict:
                     frames,
                 )
             if frames - last_ckpt >= cfg.checkpoint_every or frames >= total:
-                payload = _payload(cfg, agent, env, frames)
-                save_checkpoint(run.checkpoints / f"frames_{frames:09d}.pt", payload)
-                save_checkpoint(run.last, payload)
+                snapshot = _payload(cfg, agent, env, frames)
+                save_checkpoint(run.checkpoints / f"frames_{frames:09d}.pt", snapshot)
+                save_checkpoint(run.last, snapshot)
                 last_ckpt = frames
             bar.update(batch.numel())
             bar.set_postfix(
@@ -180,7 +180,8 @@ def train(cfg: DictConfig) -> dict:
 
     results = evaluate_run(cfg, agent.policy, env, episodes=cfg.eval_episodes)
     write_eval(run.eval_json, cfg.object.name, results, task=task, checkpoint=str(run.last), frames=frames)
-    final = {"frames": frames, **{k: v for k, v in stats.items()}}
+    final = {"frames": frames, **stats, "perf/train_s": elapsed, "perf/collect_total_s": collect_time,
+             "perf/update_total_s": update_time, "perf/frames_trained": frames - start_frames}
     for policy_name, res in results.items():
         final[f"eval/{policy_name}/{metric_key}_mean"] = res["metric"]["mean"]
         final[f"eval/{policy_name}/episode_reward_mean"] = res["episode_reward"]["mean"]

@@ -1,0 +1,79 @@
+"""End-to-end training throughput: PPO and SAC on lift/egg, collection and update time apart.
+
+Runs ``torchhand.training.train`` in-process (logging and progress bar off, no evaluation episodes
+beyond one) and reports frames/s over the training loop.
+
+    python benchmarks/train_throughput.py [--ppo-frames 8192] [--sac-frames 6000] [--out benchmarks/results/train_throughput.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+
+from torchhand.training import train
+
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+
+
+def measure(algo: str, frames: int, extra: list[str]) -> dict:
+    with tempfile.TemporaryDirectory() as run_dir, initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(
+            "config",
+            overrides=[f"algo={algo}", "task=lift", "object=egg", f"total_frames={frames}", "logger=none", "progress=false",
+                       "eval_episodes=1", f"run_dir={run_dir}", f"checkpoint_every={frames}", *extra],
+        )
+        out = train(cfg)
+    loop = out["perf/collect_total_s"] + out["perf/update_total_s"]
+    return {
+        "algo": algo,
+        "frames": out["perf/frames_trained"],
+        "frames_per_s": out["perf/frames_trained"] / loop,
+        "collect_s": out["perf/collect_total_s"],
+        "update_s": out["perf/update_total_s"],
+        "collect_frames_per_s": out["perf/frames_trained"] / out["perf/collect_total_s"],
+        "overrides": extra,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--ppo-frames", type=int, default=8192)
+    parser.add_argument("--sac-frames", type=int, default=6000)
+    parser.add_argument("--out", default="benchmarks/results/train_throughput.json")
+    args = parser.parse_args()
+    rows = [
+        measure("ppo", args.ppo_frames, []),
+        # SAC's warm-up of random actions would inflate the rate: keep it to one batch.
+        measure("sac", args.sac_frames, ["algo.init_random_frames=1000"]),
+    ]
+    print(f"\nlift/egg, gym backend, one env, {torch.get_num_threads()} torch threads\n")
+    print(f"{'algo':<6} {'frames':>7} {'frames/s':>9} {'collect s':>10} {'update s':>9} {'collect-only fps':>17}")
+    print("-" * 64)
+    for r in rows:
+        print(f"{r['algo']:<6} {r['frames']:>7} {r['frames_per_s']:>9.0f} {r['collect_s']:>10.1f} {r['update_s']:>9.1f} {r['collect_frames_per_s']:>17.0f}")
+    result = {
+        "benchmark": "train_throughput",
+        "task": "lift",
+        "object": "egg",
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "machine": {"processor": platform.processor() or platform.machine(), "torch": torch.__version__, "threads": torch.get_num_threads()},
+        "rows": rows,
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text(json.dumps(result, indent=2))
+    tmp.replace(out)
+    print(f"\nwritten {out}")
+
+
+if __name__ == "__main__":
+    main()

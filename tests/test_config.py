@@ -1,0 +1,97 @@
+"""Every config composes with Hydra's compose API and builds its env; _target_ nodes fit their constructors."""
+
+import inspect
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.utils import get_method
+from omegaconf import OmegaConf
+
+from conftest import ALL_OBJECTS, ALL_SYNERGIES, ALL_TASKS
+from torchhand import keys
+from torchhand.training.config import fit_budget
+from torchhand.training.envs import env_from_cfg
+
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+
+
+def make_cfg(*overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("config", overrides=["run_dir=/tmp/unused", *overrides])
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("synergy", ALL_SYNERGIES)
+@pytest.mark.parametrize("object", ALL_OBJECTS)
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_every_combination_composes_and_builds_its_env(task, object, synergy, algo):
+    cfg = make_cfg(f"task={task}", f"object={object}", f"synergy={synergy}", f"algo={algo}")
+    env = env_from_cfg(cfg, seed=0)
+    assert env.observation_spec[keys.STATE].shape[-1] == (249 if task == "rotate" else 245)
+    assert env.base_env is not None and env.hand.object == object
+
+
+def _target_nodes(node, path=""):
+    if isinstance(node, dict):
+        if "_target_" in node:
+            yield path, node
+        for k, v in node.items():
+            yield from _target_nodes(v, f"{path}.{k}" if path else k)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_target_nodes_match_constructor_signatures(algo):
+    cfg = OmegaConf.to_container(make_cfg(f"algo={algo}"), resolve=True)
+    nodes = list(_target_nodes(cfg))
+    assert nodes, "expected _target_ nodes in the algo config"
+    for path, node in nodes:
+        target = get_method(node["_target_"])
+        params = inspect.signature(target).parameters
+        takes_kwargs = any(p.kind is p.VAR_KEYWORD for p in params.values())
+        for key in node:
+            if key.startswith("_"):
+                continue
+            assert key in params or takes_kwargs, f"{path}: {node['_target_']} has no argument {key!r}"
+            if not takes_kwargs:
+                continue
+            # **kwargs swallows typos: require the key to be a named parameter all the same.
+            assert key in params, f"{path}: {key!r} is not a named argument of {node['_target_']}"
+
+
+def test_task_defaults_follow_table_4_3():
+    frames = {t: make_cfg(f"task={t}").total_frames for t in ALL_TASKS}
+    assert frames == {"explore": 1_500_000, "rotate": 800_000, "lift": 700_000, "stabilize": 100_000}
+    rotate = make_cfg("task=rotate").task.options
+    assert rotate.max_steps == 1000 and rotate.goal_in_state and not rotate.randomize_orientation
+    lift = make_cfg("task=lift").task.options
+    assert lift.randomize_position and lift.randomize_orientation and lift.max_steps == 100
+    ppo = make_cfg("algo=ppo").algo
+    assert ppo.loss.entropy_coeff == 0.1 and list(ppo.hidden_sizes) == [256, 256]
+    assert make_cfg("algo=sac").algo.buffer_size == 10_000
+
+
+def test_smoke_config_shrinks_everything():
+    cfg = make_cfg("debug=smoke")
+    assert cfg.total_frames == 4096 and cfg.eval_episodes == 2
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_short_runs_fit_their_budget(algo):
+    cfg, notes = fit_budget(make_cfg(f"algo={algo}", "total_frames=4096"))
+    assert cfg.total_frames == 4096
+    assert cfg.algo.frames_per_batch <= 2048 and cfg.checkpoint_every <= 4096
+    if algo == "sac":
+        assert cfg.algo.init_random_frames <= 1024 and cfg.algo.batch_size <= 1024
+    assert cfg.total_frames % cfg.algo.frames_per_batch == 0
+    cfg, notes = fit_budget(make_cfg(f"algo={algo}", "total_frames=1000"))
+    assert cfg.total_frames % cfg.algo.frames_per_batch == 0 and cfg.total_frames >= 1000
+
+
+def test_fm_on_fails_clearly_until_a_model_exists(tmp_path):
+    cfg = make_cfg("fm=on")
+    with pytest.raises(FileNotFoundError, match="fm=on needs a forward-model checkpoint.*forward_model.pt.*fm=off"):
+        env_from_cfg(cfg)
+    cfg = make_cfg("fm=on", f"fm.checkpoint={tmp_path / 'missing.pt'}")
+    with pytest.raises(FileNotFoundError, match="missing.pt"):
+        env_from_cfg(cfg)

@@ -1,0 +1,145 @@
+"""Training end to end through the real entry points (subprocesses), resume after a kill, a sweep."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from torchhand.training import check_compatible, load_checkpoint, save_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+SCALARS = ["train/reward", "train/episode_reward", "perf/fps", "loss/objective", "reward/palm", "train/off_palm"]
+
+
+def train_cmd(run_dir, *overrides):
+    return [sys.executable, "-m", "recipes.train", f"hydra.run.dir={run_dir}", *overrides]
+
+
+def run(cmd, timeout=600):
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out
+
+
+def numbers(obj):
+    if isinstance(obj, dict):
+        for v in obj.values():
+            yield from numbers(v)
+    elif isinstance(obj, (int, float)):
+        yield obj
+
+
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("ppo")
+    out = run(train_cmd(run_dir, "task=lift", "object=egg", "algo=ppo", "debug=smoke"))
+    return run_dir, out.stdout
+
+
+def test_ppo_smoke_logs_checkpoints_and_evaluates(ppo_run):
+    run_dir, stdout = ppo_run
+    acc = EventAccumulator(str(run_dir))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    for name in SCALARS:
+        assert name in tags, (name, sorted(tags))
+    assert {"loss/critic", "loss/entropy", "reward/height", "reward/drop"} <= tags
+    payload = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    assert payload["meta"]["frames"] == 4096 and payload["meta"]["task"] == "lift"
+    assert {"actor", "critic", "obs_norm"} <= set(payload["modules"])
+    result = json.loads((run_dir / "eval.json").read_text())
+    entry = result["results"]["egg"]
+    assert set(entry) == {"trained", "random"}
+    assert all(math.isfinite(v) for v in numbers(entry))
+    assert "share of steps off the palm" in stdout and "frames/s" in stdout
+
+
+def test_sac_smoke(tmp_path):
+    run(train_cmd(tmp_path, "task=explore", "object=cube", "algo=sac", "debug=smoke", "algo.utd_ratio=0.25"))
+    acc = EventAccumulator(str(tmp_path))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"loss/actor", "loss/qvalue", "loss/alpha", "train/n_orientations", "reward/novelty"} <= tags
+    payload = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert {"actor", "loss"} <= set(payload["modules"]) and {"actor", "critic", "alpha"} == set(payload["optimizers"])
+    assert all(math.isfinite(v) for v in numbers(json.loads((tmp_path / "eval.json").read_text())["results"]))
+
+
+def test_evaluate_recipe_on_another_object(ppo_run):
+    run_dir, _ = ppo_run
+    out = run([sys.executable, "-m", "recipes.evaluate", f"checkpoint={run_dir / 'checkpoints' / 'last.pt'}", "object=pen", "episodes=2"])
+    assert "evaluated on pen" in out.stdout
+    results = json.loads((run_dir / "eval.json").read_text())["results"]
+    assert {"egg", "pen"} <= set(results)  # the end-of-training evaluation is kept
+
+
+def test_resume_after_a_kill_reaches_the_frame_count(tmp_path):
+    overrides = ["task=stabilize", "object=cube", "debug=smoke", "checkpoint_every=1024", "eval_episodes=1"]
+    proc = subprocess.Popen(train_cmd(tmp_path, *overrides), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    last = tmp_path / "checkpoints" / "last.pt"
+    deadline = time.time() + 300
+    while not last.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert last.exists(), "no checkpoint appeared"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_at = load_checkpoint(last)["meta"]["frames"]
+    assert 1024 <= killed_at < 4096
+    run(train_cmd(tmp_path, *overrides, "resume=true"))
+    assert load_checkpoint(last)["meta"]["frames"] == 4096
+    assert json.loads((tmp_path / "eval.json").read_text())["frames"] == 4096
+
+
+def test_resume_without_a_checkpoint_says_how(tmp_path):
+    out = subprocess.run(train_cmd(tmp_path, "debug=smoke", "resume=true"), cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0 and "resume=true but there is no" in out.stderr
+
+
+def test_checkpoint_errors(tmp_path, ppo_run):
+    run_dir, _ = ppo_run
+    payload = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    with pytest.raises(FileNotFoundError, match="no checkpoint at"):
+        load_checkpoint(tmp_path / "nope.pt")
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes((run_dir / "checkpoints" / "last.pt").read_bytes()[:1000])
+    with pytest.raises(ValueError, match="truncated or corrupted"):
+        load_checkpoint(truncated)
+    evil = tmp_path / "evil.pt"
+    torch.save({"meta": {}, "modules": {}, "obj": Path("x")}, evil)  # an arbitrary object: never unpickled
+    with pytest.raises(ValueError, match="never unpickles arbitrary objects"):
+        load_checkpoint(evil)
+    other = {**payload["meta"], "task": "rotate", "action_dim": 6}
+    with pytest.raises(ValueError, match="(?s)task: checkpoint has 'lift', this env has 'rotate'.*action_dim"):
+        check_compatible(payload["meta"], other)
+    # Atomic writes leave no temp file behind.
+    save_checkpoint(tmp_path / "c.pt", {"meta": {}, "modules": {}})
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_init_from_checks_the_layout(tmp_path, ppo_run):
+    run_dir, _ = ppo_run
+    ckpt = run_dir / "checkpoints" / "last.pt"
+    out = subprocess.run(train_cmd(tmp_path, "task=rotate", "debug=smoke", f"init_from={ckpt}"), cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0 and "does not fit this env" in out.stderr and "task" in out.stderr
+
+
+def test_two_by_two_sweep_and_summary(tmp_path):
+    sweep = tmp_path / "sweep"
+    run(
+        [sys.executable, "-m", "recipes.train", "-m", "task=lift,stabilize", "seed=0,1", "debug=smoke", "total_frames=512",
+         "eval_episodes=1", "logger=none", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"],
+        timeout=900,
+    )
+    evals = sorted(sweep.rglob("eval.json"))
+    assert len(evals) == 4
+    out = run([sys.executable, "-m", "recipes.summarize", str(sweep)])
+    assert out.stdout.count("| task=") == 4
+    assert (sweep / "summary.csv").read_text().count("\n") == 5
