@@ -11,6 +11,7 @@ from torchrl.envs.utils import check_env_specs
 from conftest import ALL_OBJECTS, ALL_TOUCH
 from torchhand import keys
 from torchhand.envs import hand_model, make_base_env
+from torchhand.envs.constants import BACKENDS
 from torchhand.envs.gym_backend import gym_id
 from torchhand.geometry import quat_angle
 
@@ -30,10 +31,11 @@ def mj(env):
     return env.base_env._env.unwrapped
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("touch", ALL_TOUCH)
 @pytest.mark.parametrize("object", ALL_OBJECTS)
-def test_specs_and_keys(object, touch):
-    env = make_base_env(object, touch=touch, seed=0)
+def test_specs_and_keys(object, touch, backend):
+    env = make_base_env(object, touch=touch, seed=0, backend=backend)
     check_env_specs(env)
     td = env.rollout(5)
     for key, width in WIDTHS.items():
@@ -52,7 +54,7 @@ def test_backed_by_gymnasium_robotics_ids():
 
 
 def test_observations_match_mujoco_state():
-    env = make_base_env("egg", seed=1, randomize_orientation=True)
+    env = make_base_env("egg", backend="gym", seed=1, randomize_orientation=True)
     td = env.rollout(3)["next"][-1]
     u = mj(env)
     hand = env.hand
@@ -65,7 +67,7 @@ def test_observations_match_mujoco_state():
 
 
 def test_action_is_absolute_target():
-    env = make_base_env("cube", seed=0)
+    env = make_base_env("cube", backend="gym", seed=0)
     td = env.reset()
     action = torch.linspace(-1, 1, 20)
     td["action"] = action
@@ -89,7 +91,7 @@ def test_unknown_names_list_the_choices():
         make_base_env("ball")
     with pytest.raises(ValueError, match="unknown touch mode 'sparse'.*'continuous'"):
         make_base_env("cube", touch="sparse")
-    with pytest.raises(ValueError, match="unknown backend 'mjx'.*'gym'"):
+    with pytest.raises(ValueError, match="unknown backend 'mjx'.*'native', 'gym'"):
         make_base_env("cube", backend="mjx")
     with pytest.raises(ValueError, match="max_steps=0"):
         make_base_env("cube", max_steps=0)
@@ -97,8 +99,8 @@ def test_unknown_names_list_the_choices():
         make_base_env("cube", initial_wrist="left")
 
 
-def _trajectory(seed, actions, **options):
-    env = make_base_env("pen", seed=seed, randomize_position=True, randomize_orientation=True, **options)
+def _trajectory(seed, actions, backend="native", **options):
+    env = make_base_env("pen", seed=seed, backend=backend, randomize_position=True, randomize_orientation=True, **options)
     td = env.reset()
     frames = [td.select(*WIDTHS)]
     for action in actions:
@@ -109,12 +111,13 @@ def _trajectory(seed, actions, **options):
     return torch.stack(frames)
 
 
-def test_same_seed_same_trajectory_bit_for_bit():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_same_seed_same_trajectory_bit_for_bit(backend):
     actions = torch.rand(15, 20, generator=torch.Generator().manual_seed(0)) * 2 - 1
-    a, b = _trajectory(3, actions), _trajectory(3, actions)
+    a, b = _trajectory(3, actions, backend), _trajectory(3, actions, backend)
     for key in WIDTHS:
         assert torch.equal(a[key], b[key]), key
-    c = _trajectory(4, actions)
+    c = _trajectory(4, actions, backend)
     assert not torch.equal(a[keys.OBJECT_POSE], c[keys.OBJECT_POSE])
 
 
@@ -168,7 +171,7 @@ def push_off_the_hand(env):
 
 
 def test_object_pushed_off_the_hand_falls_below_the_threshold():
-    env = make_base_env("cube", seed=0, max_steps=50)
+    env = make_base_env("cube", backend="gym", seed=0, max_steps=50)
     td = env.reset()
     push_off_the_hand(env)
     heights = []

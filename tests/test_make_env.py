@@ -32,7 +32,9 @@ def test_every_combination(task, object, synergy):
 def test_transform_order_is_pinned():
     env = make_env("lift", "egg")
     order = [type(t) for t in env.transform]
-    assert order == [HandObservation, StepCounter, TASKS["lift"], StateConcat, SynergyProjection, DeltaActionClip, RewardSum]
+    assert order == [StepCounter, TASKS["lift"], StateConcat, SynergyProjection, DeltaActionClip, RewardSum]
+    gym = make_env("lift", "egg", backend="gym")
+    assert [type(t) for t in gym.transform][:2] == [HandObservation, StepCounter]
     absolute = make_env("lift", "egg", control="absolute")
     assert DeltaActionClip not in [type(t) for t in absolute.transform]
 
@@ -45,7 +47,7 @@ def test_named_observations_stay_beside_state():
 
 
 def test_adhoc_couplings_on_the_physics():
-    env = make_env("explore", "cube", seed=0)
+    env = make_env("explore", "cube", backend="gym", seed=0)
     hand = env.hand
     mj = env.base_env._env.unwrapped
     td = env.reset()
@@ -95,13 +97,13 @@ def test_seed_drives_the_task_randomness():
 
 def test_options_reach_the_env_and_the_task():
     env = make_env("rotate", "pen", axis="x", max_steps=5, tolerance=0.1, touch="boolean")
-    task = env.transform[2]
+    task = env.transform[1]
     assert task.axis == "x" and task.tolerance == 0.1
     td = env.rollout(20)
     assert td.shape == (5,)
     assert set(td["next", keys.TOUCH].unique().tolist()) <= {0.0, 1.0}
     env = make_env("lift", "cube", synergy="human", num_synergies=3, max_delta=0.05)
-    assert env.action_spec.shape == (3,) and env.transform[5].max_delta == 0.05
+    assert env.action_spec.shape == (3,) and env.transform[4].max_delta == 0.05
 
 
 def test_bad_options():

@@ -58,7 +58,7 @@ def test_delta_contract_and_bounds():
 
 
 def test_delta_half_range_in_radians_on_the_real_env():
-    env = make_base_env("cube", seed=0)
+    env = make_base_env("cube", backend="gym", seed=0)
     env.append_transform(DeltaActionClip(0.1))
     mj = env.base_env._env.unwrapped
     td = env.reset()

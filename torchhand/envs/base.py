@@ -13,9 +13,11 @@ from torchhand.envs.reset import ResetOptions
 def make_base_env(
     object: str,
     *,
-    backend: str = "gym",
+    backend: str = "native",
     seed: int | None = None,
     touch: str = "continuous",
+    num_envs: int | None = None,
+    num_threads: int | None = None,
     randomize_position: bool = False,
     randomize_orientation: bool = False,
     position_std: float = 0.005,
@@ -33,9 +35,14 @@ def make_base_env(
 
     Args:
         object: ``"cube"``, ``"egg"`` or ``"pen"``.
-        backend: ``"gym"`` (gymnasium-robotics through TorchRL's ``GymWrapper``).
+        backend: ``"native"`` (the default: ``num_envs`` hands stepped in one batched MuJoCo rollout
+            call, ``batch_size=[num_envs]``) or ``"gym"`` (gymnasium-robotics through TorchRL's
+            ``GymWrapper``, one hand). Both give the same keys, specs and trajectories.
         seed: seeds the env's generator; the same seed and actions give the same trajectory.
         touch: ``"continuous"`` (raw sensordata), ``"boolean"`` (reading > 0) or ``"log"`` (log(1+x)).
+        num_envs: hands in the batch (native backend; ``batch_size=[num_envs]``); ``None``: one hand,
+            ``batch_size=[]``.
+        num_threads: rollout threads of the native backend (default: up to one per core).
         randomize_position: add N(0, ``position_std``) (m) per axis to the object's start.
         randomize_orientation: rotate the object's start by uniform [-pi, pi] Euler angles.
         position_std: see ``randomize_position``; thesis value 0.005 m.
@@ -62,10 +69,18 @@ def make_base_env(
         position_std=position_std,
         initial_wrist=initial_wrist,
     )
-    from torchhand.envs.gym_backend import HandObservation, make_gym_env
+    if backend == "gym":
+        if num_envs not in (None, 1):
+            raise ValueError(f"num_envs={num_envs}: the gym backend steps one hand; use backend='native' for a batch")
+        from torchhand.envs.gym_backend import HandObservation, make_gym_env
 
-    raw, hand = make_gym_env(object, touch, reset_options, device=device)
-    env = HandEnv(raw, Compose(HandObservation(hand), StepCounter(max_steps)), hand=hand)
+        raw, hand = make_gym_env(object, touch, reset_options, device=device)
+        env = HandEnv(raw, Compose(HandObservation(hand), StepCounter(max_steps)), hand=hand)
+    else:
+        from torchhand.envs.native_backend import NativeHandEnv
+
+        raw = NativeHandEnv(object, num_envs=num_envs, num_threads=num_threads, touch=touch, reset_options=reset_options, device=device)
+        env = HandEnv(raw, Compose(StepCounter(max_steps)), hand=raw.hand)
     env.reset_options = reset_options
     if seed is not None:
         env.set_seed(seed)

@@ -17,7 +17,7 @@ TOUCH_MODES: dict[str, tuple[str, str]] = {
     "log": ("ContinuousTouchSensors", "log"),
 }
 
-BACKENDS = ("gym",)
+BACKENDS = ("native", "gym")
 
 HAND_PREFIX = "robot0:"
 TOUCH_SENSOR_PREFIX = "robot0:TS_"

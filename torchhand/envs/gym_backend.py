@@ -40,7 +40,8 @@ def gym_id(object: str, touch: str) -> str:
 
 
 class _ThesisReset:
-    """Mixin over a gymnasium-robotics hand class: torchhand's reset and the rest control observed."""
+    """Mixin over a gymnasium-robotics hand class: torchhand's reset, the rest control observed, and
+    the solver warm start of each step as in the native backend."""
 
     def __init__(self, *, torchhand_object: str, reset_options: ResetOptions, **kwargs):
         self._reset_options = reset_options
@@ -56,6 +57,14 @@ class _ThesisReset:
         ok, ctrl = reset_sim(self.hand, self.data, self.initial_qpos, self._reset_options, self.np_random)
         self._rest_units = self.hand.to_action_units(ctrl)
         return ok
+
+    def _mujoco_step(self, action):
+        # Each env step's constraint solve starts from a zero warm start, as one call of MuJoCo's
+        # batched rollout (the native backend) does. Stock gymnasium-robotics carries the warm start
+        # over; that differs at the solver's tolerance (~1e-13 per step), which chaotic contact grows
+        # to ~1e-4 within 100 steps. With this the two backends are bit-identical.
+        self.data.qacc_warmstart[:] = 0.0
+        super()._mujoco_step(action)
 
     def _get_obs(self):
         obs = super()._get_obs()
@@ -89,8 +98,9 @@ class HandObservation(Transform):
         super().__init__(in_keys=["observation", REST_CTRL_OBS], out_keys=list(self._widths(hand)))
         self.hand = hand
         self.register_buffer("_act_joint", torch.as_tensor(hand.actuator_joint))
-        self.register_buffer("_center", torch.as_tensor(hand.ctrl_center, dtype=torch.float32))
-        self.register_buffer("_half", torch.as_tensor(hand.ctrl_half_range, dtype=torch.float32))
+        # float64, as the physics: both backends compute actuator_pos identically, then cast.
+        self.register_buffer("_center", torch.as_tensor(hand.ctrl_center, dtype=torch.float64))
+        self.register_buffer("_half", torch.as_tensor(hand.ctrl_half_range, dtype=torch.float64))
 
     @staticmethod
     def _widths(hand: HandModel) -> dict[str, int]:
@@ -105,28 +115,27 @@ class HandObservation(Transform):
         }
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        obs = next_tensordict.get("observation").to(torch.float32)
+        obs = next_tensordict.get("observation").to(torch.float64)
         widths = self._widths(self.hand)
         sizes = [widths[k] for k in (keys.JOINT_POS, keys.JOINT_VEL, keys.OBJECT_VEL, keys.OBJECT_POSE, keys.TOUCH)]
         jpos, jvel, ovel, opose, touch = obs.split(sizes, dim=-1)
         act_pos = (jpos[..., self._act_joint] - self._center) / self._half
-        rest = next_tensordict.get(REST_CTRL_OBS).to(torch.float32)
+        rest = next_tensordict.get(REST_CTRL_OBS)
         next_tensordict = next_tensordict.exclude(*self.RAW)
         # gymnasium-robotics rewards reaching its goal marker, which plays no role here: the base
         # env's reward is zero and every reward comes from a task (torchhand.tasks).
         if keys.REWARD in next_tensordict.keys():
             next_tensordict.set(keys.REWARD, torch.zeros_like(next_tensordict.get(keys.REWARD)))
-        next_tensordict.update(
-            {
-                keys.JOINT_POS: jpos,
-                keys.JOINT_VEL: jvel,
-                keys.OBJECT_VEL: ovel,
-                keys.OBJECT_POSE: opose,
-                keys.TOUCH: touch,
-                keys.ACTUATOR_POS: act_pos,
-                keys.REST_CTRL: rest,
-            }
-        )
+        named = {
+            keys.JOINT_POS: jpos,
+            keys.JOINT_VEL: jvel,
+            keys.OBJECT_VEL: ovel,
+            keys.OBJECT_POSE: opose,
+            keys.TOUCH: touch,
+            keys.ACTUATOR_POS: act_pos,
+            keys.REST_CTRL: rest,
+        }
+        next_tensordict.update({k: v.to(torch.float32) for k, v in named.items()})
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:

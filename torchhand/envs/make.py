@@ -41,7 +41,7 @@ def make_env(
     num_synergies: int | None = None,
     control: str = "delta",
     max_delta: float = 0.1,
-    backend: str = "gym",
+    backend: str = "native",
     seed: int | None = None,
     goal_in_state: bool | None = None,
     **task_options,
@@ -50,7 +50,7 @@ def make_env(
 
     Transforms, in ``Compose`` order (TorchRL runs the inverse, action-side, from the last one in):
 
-    1. the base env's ``HandObservation`` and ``StepCounter(max_steps)``;
+    1. the base env's ``StepCounter(max_steps)`` (after the gym backend's ``HandObservation``);
     2. the task (``reward``, ``terminated`` on a drop, its metric and reward terms);
     3. ``StateConcat`` writes ``state`` (the named observations stay beside it);
     4. ``SynergyProjection`` maps synergy coordinates to the 20 absolute targets;

@@ -92,7 +92,12 @@ def reset_sim(
     data.qpos[obj[:3]] = pos
     data.qpos[obj[3:]] = quat / np.linalg.norm(quat)
     mujoco.mj_forward(model, data)
+    data.qacc_warmstart[:] = 0.0  # as a fresh rollout call starts: see gym_backend._ThesisReset
     settle(model, data, ctrl)
+    # gymnasium-robotics' on-palm check runs mj_forward here, so the first observation's sensors
+    # are those of the settled state. From a zero warm start, so that the native backend (which
+    # gets them from a one-substep rollout of the settled state) reads the same numbers.
+    data.qacc_warmstart[:] = 0.0
     mujoco.mj_forward(model, data)
     on_palm = bool(data.site_xpos[hand.object_site, 2] > RESET_MIN_HEIGHT)
     return on_palm and bool(np.isfinite(data.qpos).all()), ctrl

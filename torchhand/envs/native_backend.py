@@ -1,0 +1,217 @@
+"""The ``"native"`` backend: N Shadow Hands stepped together in MuJoCo's batched C rollout.
+
+Same assets, keys, specs, options and reset as the ``"gym"`` backend, without gymnasium-robotics'
+per-joint Python observation code: the model is loaded once, the observation addresses come from
+:class:`~torchhand.envs.HandModel`, all N hands step in one ``mujoco.rollout`` call on a persistent
+thread pool (the GIL released), and observations and resets are numpy array operations over the
+batch. Hand-written because no library steps a batch of MuJoCo models behind TorchRL's ``EnvBase``.
+
+Parity with the gym backend is exact: the same control (range centre + action x half range,
+clipped) is held for the same 20 substeps of 2 ms from the same state, and both start each env
+step's constraint solve from a zero warm start (stock gymnasium-robotics carries it over: see
+``gym_backend._ThesisReset._mujoco_step``). ``tests/test_native_backend.py`` pins it.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import rollout
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from torchhand import keys
+from torchhand.envs.constants import TOUCH_MODES
+from torchhand.envs.model import N_SETTLE_STEPS, N_SUBSTEPS, RESET_MIN_HEIGHT, HandModel, hand_model
+from torchhand.envs.reset import ResetOptions
+from torchhand.geometry import euler_xyz_to_quat, quat_mul_np
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+MAX_RESET_TRIES = 100
+
+
+class NativeHandEnv(EnvBase):
+    """A batch of ``num_envs`` hands, each with its own physics state, stepped in one rollout call.
+
+    Args:
+        object: ``"cube"``, ``"egg"`` or ``"pen"``.
+        num_envs: hands in the batch (the env's ``batch_size`` is ``[num_envs]``); ``None`` is one
+            hand with ``batch_size=[]``, like the gym backend.
+        num_threads: rollout threads (default: ``min(num_envs, os.cpu_count())``).
+        touch: touch mode, as for the gym backend.
+        reset_options: see :class:`~torchhand.envs.ResetOptions`.
+        device: torch device of the tensors.
+    """
+
+    def __init__(
+        self,
+        object: str,
+        *,
+        num_envs: int | None = None,
+        num_threads: int | None = None,
+        touch: str = "continuous",
+        reset_options: ResetOptions = ResetOptions(),
+        device="cpu",
+    ):
+        if num_envs is not None and (not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1):
+            raise ValueError(f"num_envs={num_envs!r} must be a positive integer (or None for one unbatched hand)")
+        super().__init__(batch_size=torch.Size([] if num_envs is None else [num_envs]), device=device)
+        import os
+
+        num_envs = 1 if num_envs is None else num_envs
+        self.hand = hand = hand_model(object)
+        self.touch_mode = touch
+        self.reset_options = reset_options
+        self.num_envs = num_envs
+        self.num_threads = num_threads or max(1, min(num_envs, os.cpu_count() or 1))
+        if self.num_threads < 1:
+            raise ValueError(f"num_threads={num_threads!r} must be >= 1")
+        model = hand.model
+        self._rollout = rollout.Rollout(nthread=self.num_threads)  # persistent thread pool
+        self._datas = [mujoco.MjData(model) for _ in range(self.num_threads)]
+        template = mujoco.MjData(model)
+        mujoco.mj_forward(model, template)
+        self._init_qpos = template.qpos.copy()  # what gymnasium-robotics' reset starts from
+        self._state_size = mujoco.mj_stateSize(model, STATE_SPEC)
+        self._template = np.empty(self._state_size)
+        mujoco.mj_getState(model, template, self._template, STATE_SPEC)
+        self._qpos = slice(1, 1 + model.nq)
+        self._qvel = slice(1 + model.nq, 1 + model.nq + model.nv)
+        self.state = np.tile(self._template, (num_envs, 1))
+        self.sensordata = np.zeros((num_envs, model.nsensordata))
+        self.rest_ctrl = np.tile(hand.ctrl_center, (num_envs, 1))
+        self.rng = np.random.default_rng()
+        self._make_specs()
+
+    # --- specs ----------------------------------------------------------------------------------
+    def _make_specs(self) -> None:
+        h, shape = self.hand, self.batch_size
+        widths = {
+            keys.TOUCH: h.n_touch, keys.OBJECT_POSE: 7, keys.OBJECT_VEL: 6, keys.JOINT_POS: h.n_joints,
+            keys.JOINT_VEL: h.n_joints, keys.ACTUATOR_POS: h.nu, keys.REST_CTRL: h.nu,
+        }
+        self.observation_spec = Composite(
+            {k: Unbounded((*shape, w), dtype=torch.float32, device=self.device) for k, w in widths.items()},
+            shape=shape, device=self.device,
+        )
+        self.action_spec = Bounded(-1.0, 1.0, shape=(*shape, h.nu), dtype=torch.float32, device=self.device)
+        self.reward_spec = Unbounded((*shape, 1), dtype=torch.float32, device=self.device)
+        self.done_spec = Composite(
+            {k: Categorical(2, (*shape, 1), dtype=torch.bool, device=self.device) for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)},
+            shape=shape, device=self.device,
+        )
+
+    # --- observations ---------------------------------------------------------------------------
+    def _touch(self, sensordata: np.ndarray) -> np.ndarray:
+        raw = sensordata[:, self.hand.touch_adr]
+        mode = TOUCH_MODES[self.touch_mode][1]
+        if mode == "boolean":
+            return (raw > 0.0).astype(np.float64)
+        if mode == "log":
+            return np.log(raw + 1.0)
+        return raw
+
+    def _observation(self) -> dict:
+        h = self.hand
+        qpos, qvel = self.state[:, self._qpos], self.state[:, self._qvel]
+        joint_pos = qpos[:, h.hand_qpos_adr]
+        obs = {
+            keys.TOUCH: self._touch(self.sensordata),
+            keys.OBJECT_POSE: qpos[:, h.object_qpos_adr],
+            keys.OBJECT_VEL: qvel[:, h.object_dof_adr],
+            keys.JOINT_POS: joint_pos,
+            keys.JOINT_VEL: qvel[:, h.hand_dof_adr],
+            keys.ACTUATOR_POS: h.to_action_units(joint_pos[:, h.actuator_joint]),
+            keys.REST_CTRL: h.to_action_units(self.rest_ctrl),
+        }
+        return {k: torch.as_tensor(v, dtype=torch.float32, device=self.device).reshape(*self.batch_size, -1) for k, v in obs.items()}
+
+    def _flags(self, td: dict) -> dict:
+        for key in (keys.DONE, keys.TERMINATED, keys.TRUNCATED):
+            td[key] = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
+        return td
+
+    # --- physics --------------------------------------------------------------------------------
+    def _simulate(self, states: np.ndarray, ctrl: np.ndarray, nstep: int) -> tuple[np.ndarray, np.ndarray]:
+        """Hold ``ctrl`` [K, nu] (rad) for ``nstep`` substeps from ``states`` [K, S], all K at once."""
+        control = np.repeat(ctrl[:, None, :], nstep, axis=1)
+        state, sensordata = self._rollout.rollout(
+            self.hand.model, self._datas, states, control, nstep=nstep, skip_checks=False
+        )
+        return state[:, -1], sensordata[:, -1]
+
+    def _sensors(self, states: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
+        """Sensor readings of ``states`` themselves (what ``mj_forward`` computes), for all at once:
+        a one-substep rollout computes them before it integrates; the stepped state is dropped."""
+        control = ctrl[:, None, :]
+        _, sensordata = self._rollout.rollout(self.hand.model, self._datas, states, control, nstep=1)
+        return sensordata[:, 0]
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get(keys.ACTION).detach().cpu().numpy().astype(np.float64).reshape(self.num_envs, -1)
+        h = self.hand
+        ctrl = np.clip(h.ctrl_center + np.clip(action, -1.0, 1.0) * h.ctrl_half_range, h.ctrl_low, h.ctrl_high)
+        self.state, self.sensordata = self._simulate(self.state, ctrl, N_SUBSTEPS)
+        out = self._observation()
+        out[keys.REWARD] = torch.zeros((*self.batch_size, 1), dtype=torch.float32, device=self.device)
+        return TensorDict(self._flags(out), batch_size=self.batch_size, device=self.device)
+
+    def _start_states(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """``k`` episode starts and their rest controls (rad), drawn as :func:`reset.reset_sim` does."""
+        h, opts, rng = self.hand, self.reset_options, self.rng
+        qpos = np.tile(self._init_qpos, (k, 1))
+        ctrl = np.tile(h.ctrl_center, (k, 1))
+        w = h.wrist_index
+        if isinstance(opts.initial_wrist, str):
+            ctrl[:, w] = rng.uniform(h.ctrl_low[w], h.ctrl_high[w], size=(k, len(w)))
+        elif opts.initial_wrist is not None:
+            ctrl[:, w] = np.clip(np.asarray(opts.initial_wrist, np.float64), h.ctrl_low[w], h.ctrl_high[w])
+        if opts.initial_wrist is not None:
+            qpos[:, h.hand_qpos_adr[h.actuator_joint[w]]] = ctrl[:, w]
+        obj = h.object_qpos_adr
+        pos, quat = qpos[:, obj[:3]], qpos[:, obj[3:]]
+        if opts.randomize_orientation:
+            quat = quat_mul_np(euler_xyz_to_quat(rng.uniform(-np.pi, np.pi, size=(k, 3))), quat)
+        if opts.randomize_position:
+            pos = pos + rng.normal(scale=opts.position_std, size=(k, 3))
+        qpos[:, obj[:3]] = pos
+        qpos[:, obj[3:]] = quat / np.linalg.norm(quat, axis=-1, keepdims=True)
+        states = np.tile(self._template, (k, 1))
+        states[:, 0] = 0.0
+        states[:, self._qpos] = qpos
+        states[:, self._qvel] = 0.0
+        return states, ctrl
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        idx = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask.reshape(self.num_envs, -1).any(-1).cpu().numpy())
+        pending = idx
+        for _ in range(MAX_RESET_TRIES):
+            if pending.size == 0:
+                break
+            starts, ctrl = self._start_states(pending.size)
+            settled, _ = self._simulate(starts, ctrl, N_SETTLE_STEPS * N_SUBSTEPS)
+            sensordata = self._sensors(settled, ctrl)
+            z = settled[:, self._qpos][:, self.hand.object_qpos_adr[2]]
+            ok = (z > RESET_MIN_HEIGHT) & np.isfinite(settled).all(-1)
+            done_idx = pending[ok]
+            self.state[done_idx] = settled[ok]
+            self.sensordata[done_idx] = sensordata[ok]
+            self.rest_ctrl[done_idx] = ctrl[ok]
+            pending = pending[~ok]  # drawn again, as gymnasium-robotics retries a failed reset
+        else:
+            raise RuntimeError(f"could not start an episode with the object on the palm in {MAX_RESET_TRIES} tries")
+        return TensorDict(self._flags(self._observation()), batch_size=self.batch_size, device=self.device)
+
+    def _set_seed(self, seed: int | None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    # --- for tests and tools ------------------------------------------------------------------
+    def load_mjdata(self, index: int, data: mujoco.MjData, rest_ctrl: np.ndarray | None = None) -> None:
+        """Put env ``index`` in the physics state of ``data`` (for example a gymnasium-robotics env's)."""
+        mujoco.mj_getState(self.hand.model, data, self.state[index], STATE_SPEC)
+        self.sensordata[index] = data.sensordata
+        if rest_ctrl is not None:
+            self.rest_ctrl[index] = rest_ctrl
