@@ -1,24 +1,30 @@
-"""Env throughput: steps/s of the raw gymnasium-robotics env, make_base_env and make_env per task.
+"""Env throughput: steps/s of a random policy on every backend, against the raw loops, in one run.
 
-Random policy, one process, one thread, all measured in one run so the ratios are side by side.
+Rows: the gymnasium-robotics env stepped directly; raw ``mujoco.rollout`` of a batch of hands on a
+persistent thread pool (the physics limit); ``make_base_env`` on the gym and native backends; and
+``make_env`` for each task on both. Ratios are side by side from the same run.
 
-    python benchmarks/env_throughput.py [--steps 2000] [--object egg] [--out benchmarks/results/env_throughput.json]
+    python benchmarks/env_throughput.py [--steps 2000] [--num-envs 32] [--object egg]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import torch
+from mujoco import rollout
 
 from torchhand import make_base_env, make_env
+from torchhand.envs import hand_model
 from torchhand.envs.gym_backend import gym_id
-from torchhand.envs.model import import_gymnasium_robotics
+from torchhand.envs.model import N_SUBSTEPS, import_gymnasium_robotics
 from torchhand.tasks import TASKS
 
 
@@ -28,56 +34,87 @@ def time_raw_gym(object: str, steps: int) -> float:
     import_gymnasium_robotics()
     env = gym.make(gym_id(object, "continuous"))
     env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, size=(steps, 20))
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(steps, 20))
     start = time.perf_counter()
     for i, a in enumerate(actions):
-        _, _, terminated, truncated, _ = env.step(a)
-        if terminated or truncated or (i + 1) % 100 == 0:  # same 100-step episodes as torchhand's
+        env.step(a)
+        if (i + 1) % 100 == 0:  # the same 100-step episodes as torchhand's
             env.reset()
     return steps / (time.perf_counter() - start)
 
 
-def time_torchrl(env, steps: int) -> float:
-    env.rollout(10, break_when_any_done=False)  # warm-up: specs, first reset
+def time_raw_rollout(object: str, num_envs: int, steps: int, nthread: int) -> float:
+    """The physics alone: uniform random controls held 20 substeps, all hands in one call per step."""
+    hand = hand_model(object)
+    model = hand.model
+    pool = rollout.Rollout(nthread=nthread)
+    datas = [mujoco.MjData(model) for _ in range(nthread)]
+    env = make_base_env(object, num_envs=num_envs, seed=0)
+    env.reset()
+    state = env.base_env.state.copy()  # settled starts, as the envs use
+    rng = np.random.default_rng(0)
+    n_calls = max(1, steps // num_envs)
     start = time.perf_counter()
-    env.rollout(steps, break_when_any_done=False)
-    return steps / (time.perf_counter() - start)
+    for _ in range(n_calls):
+        ctrl = hand.to_angles(rng.uniform(-1, 1, size=(num_envs, hand.nu)))
+        out, _ = pool.rollout(model, datas, state, np.repeat(ctrl[:, None], N_SUBSTEPS, axis=1), nstep=N_SUBSTEPS)
+        state = out[:, -1].copy()
+    return n_calls * num_envs / (time.perf_counter() - start)
+
+
+def time_torchrl(env, steps: int) -> float:
+    per_call = max(1, env.batch_size.numel())
+    env.rollout(3, break_when_any_done=False)  # warm-up: specs, first reset
+    n = max(1, steps // per_call)
+    start = time.perf_counter()
+    env.rollout(n, break_when_any_done=False)
+    return n * per_call / (time.perf_counter() - start)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--steps", type=int, default=2000, help="env steps per row (all hands together)")
+    parser.add_argument("--num-envs", type=int, default=32)
     parser.add_argument("--object", default="egg")
     parser.add_argument("--out", default="benchmarks/results/env_throughput.json")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    n, obj, steps = args.num_envs, args.object, args.steps
+    threads = os.cpu_count() or 1
 
-    rows = [("gymnasium-robotics env.step (raw)", time_raw_gym(args.object, args.steps))]
-    rows.append(("make_base_env (gym backend)", time_torchrl(make_base_env(args.object, seed=0), args.steps)))
+    rows = [("gymnasium-robotics env.step (1 env, raw)", time_raw_gym(obj, steps))]
+    rows.append((f"mujoco.rollout ({n} hands, {threads} threads, raw)", time_raw_rollout(obj, n, steps * 2, threads)))
+    rows.append(("make_base_env gym", time_torchrl(make_base_env(obj, backend="gym", seed=0), steps)))
+    rows.append((f"make_base_env native x{n}", time_torchrl(make_base_env(obj, num_envs=n, seed=0), steps * 2)))
     for task in sorted(TASKS):
-        env = make_env(task, args.object, seed=0, max_steps=100)
-        rows.append((f"make_env({task!r}) adhoc + delta", time_torchrl(env, args.steps)))
-    raw = rows[0][1]
-    print(f"\nobject={args.object}  steps={args.steps}  random policy, 1 thread\n")
-    print(f"{'configuration':<40} {'steps/s':>9} {'vs raw gym':>11}")
-    print("-" * 62)
+        rows.append((f"make_env({task!r}) gym", time_torchrl(make_env(task, obj, backend="gym", seed=0, max_steps=100), steps)))
+        rows.append((f"make_env({task!r}) native x{n}", time_torchrl(make_env(task, obj, num_envs=n, seed=0, max_steps=100), steps * 2)))
+    gym_rate, raw_rate = rows[0][1], rows[1][1]
+    print(f"\nobject={obj}  random policy  torch threads=1  rollout threads={threads}\n")
+    print(f"{'configuration':<46} {'steps/s':>8} {'vs raw gym':>11} {'vs raw rollout':>15}")
+    print("-" * 83)
     for name, rate in rows:
-        print(f"{name:<40} {rate:>9.0f} {rate / raw:>10.2f}x")
+        print(f"{name:<46} {rate:>8.0f} {rate / gym_rate:>10.2f}x {rate / raw_rate:>14.0%}")
+    by_name = dict(rows)
+    native, gym = by_name[f"make_base_env native x{n}"], by_name["make_base_env gym"]
+    print(f"\nnative / gym base env: {native / gym:.2f}x   native / raw rollout: {native / raw_rate:.0%}")
     result = {
         "benchmark": "env_throughput",
-        "object": args.object,
-        "steps": args.steps,
-        "machine": {"processor": platform.processor() or platform.machine(), "python": platform.python_version(), "torch": torch.__version__},
+        "object": obj,
+        "num_envs": n,
+        "rollout_threads": threads,
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "rows": [{"configuration": name, "steps_per_s": round(rate, 1), "ratio_to_raw_gym": round(rate / raw, 3)} for name, rate in rows],
+        "machine": {"processor": platform.processor() or platform.machine(), "cpus": threads, "torch": torch.__version__, "mujoco": mujoco.__version__},
+        "rows": [{"configuration": k, "steps_per_s": round(v, 1), "ratio_to_raw_gym": round(v / gym_rate, 3), "ratio_to_raw_rollout": round(v / raw_rate, 3)} for k, v in rows],
+        "native_over_gym_base": round(native / gym, 3),
+        "native_over_raw_rollout": round(native / raw_rate, 3),
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".tmp")
     tmp.write_text(json.dumps(result, indent=2))
     tmp.replace(out)  # atomic: a killed run never leaves half a file
-    print(f"\nwritten {out}")
+    print(f"written {out}")
 
 
 if __name__ == "__main__":

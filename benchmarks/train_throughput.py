@@ -9,6 +9,7 @@ beyond one) and reports frames/s over the training loop.
 from __future__ import annotations
 
 import argparse
+import os
 import json
 import platform
 import tempfile
@@ -45,26 +46,34 @@ def measure(algo: str, frames: int, extra: list[str]) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--ppo-frames", type=int, default=8192)
-    parser.add_argument("--sac-frames", type=int, default=6000)
+    parser.add_argument("--ppo-frames", type=int, default=16384)
+    parser.add_argument("--sac-frames", type=int, default=4096)
+    parser.add_argument("--num-envs", type=int, default=32)
     parser.add_argument("--out", default="benchmarks/results/train_throughput.json")
     args = parser.parse_args()
+    gym, native = ["env.backend=gym"], ["env.backend=native", f"env.num_envs={args.num_envs}"]
+    # SAC's warm-up of random actions would inflate the rate: keep it to one batch.
+    sac = ["algo.init_random_frames=1024"]
     rows = [
-        measure("ppo", args.ppo_frames, []),
-        # SAC's warm-up of random actions would inflate the rate: keep it to one batch.
-        measure("sac", args.sac_frames, ["algo.init_random_frames=1000"]),
+        {"backend": "gym", **measure("ppo", args.ppo_frames, gym)},
+        {"backend": f"native x{args.num_envs}", **measure("ppo", args.ppo_frames, native)},
+        {"backend": "gym", **measure("sac", args.sac_frames, gym + sac)},
+        {"backend": f"native x{args.num_envs}", **measure("sac", args.sac_frames, native + sac)},
     ]
-    print(f"\nlift/egg, gym backend, one env, {torch.get_num_threads()} torch threads\n")
-    print(f"{'algo':<6} {'frames':>7} {'frames/s':>9} {'collect s':>10} {'update s':>9} {'collect-only fps':>17}")
-    print("-" * 64)
+    print(f"\nlift/egg, same config but the backend, {os.cpu_count()} cores\n")
+    print(f"{'algo':<5} {'backend':<11} {'frames':>7} {'frames/s':>9} {'collect s':>10} {'update s':>9} {'collect-only fps':>17}")
+    print("-" * 74)
     for r in rows:
-        print(f"{r['algo']:<6} {r['frames']:>7} {r['frames_per_s']:>9.0f} {r['collect_s']:>10.1f} {r['update_s']:>9.1f} {r['collect_frames_per_s']:>17.0f}")
+        print(f"{r['algo']:<5} {r['backend']:<11} {r['frames']:>7} {r['frames_per_s']:>9.0f} {r['collect_s']:>10.1f} {r['update_s']:>9.1f} {r['collect_frames_per_s']:>17.0f}")
+    for algo in ("ppo", "sac"):
+        g, n = (r for r in rows if r["algo"] == algo)
+        print(f"{algo}: native / gym = {n['frames_per_s'] / g['frames_per_s']:.2f}x")
     result = {
         "benchmark": "train_throughput",
         "task": "lift",
         "object": "egg",
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "machine": {"processor": platform.processor() or platform.machine(), "torch": torch.__version__, "threads": torch.get_num_threads()},
+        "machine": {"processor": platform.processor() or platform.machine(), "torch": torch.__version__, "cpus": os.cpu_count()},
         "rows": rows,
     }
     out = Path(args.out)

@@ -143,3 +143,14 @@ def test_two_by_two_sweep_and_summary(tmp_path):
     out = run([sys.executable, "-m", "recipes.summarize", str(sweep)])
     assert out.stdout.count("| task=") == 4
     assert (sweep / "summary.csv").read_text().count("\n") == 5
+
+
+def test_two_local_collector_workers(tmp_path):
+    run(train_cmd(tmp_path, "task=stabilize", "object=cube", "debug=smoke", "total_frames=2048", "env.obs_norm=false",
+                  "env.num_envs=4", "collector.num_workers=2", "eval_episodes=1"))
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 2048
+
+
+def test_workers_refuse_per_worker_normalization(tmp_path):
+    out = subprocess.run(train_cmd(tmp_path, "debug=smoke", "collector.num_workers=2"), cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0 and "env.obs_norm=false" in out.stderr

@@ -1,8 +1,10 @@
-# PPO: Table 4.1 (2 x 256, entropy 0.1); the rest from torchrl's MuJoCo PPO reference.
+# PPO: Table 4.1 (2 x 256, entropy 0.1); the rest from torchrl's MuJoCo PPO reference, with
+# batches sized for a batch of hands: 128 steps of 32 hands, minibatches of 512 (reference: 64 on
+# one env), which keeps updates from dominating the run (docs/configs.md).
 name: ppo
 hidden_sizes: [256, 256]
-frames_per_batch: 2048
-minibatch_size: 64
+frames_per_batch: 4096
+minibatch_size: 512
 epochs: 10
 max_grad_norm: 0.5
 anneal_lr: true
@@ -23,5 +25,6 @@ loss:
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true
+  foreach: true                    # one fused update over all parameters: much faster on CPU
   lr: 3.0e-4
   eps: 1.0e-5

@@ -1,8 +1,8 @@
 # SAC: Table 4.1 (2 x 256, replay buffer 10000); the rest from torchrl's SAC reference.
 name: sac
 hidden_sizes: [256, 256]
-frames_per_batch: 1000
-init_random_frames: 25000
+frames_per_batch: 1024                # 32 steps of 32 hands
+init_random_frames: 25600              # torchrl reference 25000, in whole batches
 utd_ratio: 1.0                     # gradient updates per collected frame
 batch_size: 256
 buffer_size: 10000
@@ -22,4 +22,5 @@ target_update:
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true
+  foreach: true                    # one fused update over all parameters: much faster on CPU
   lr: 3.0e-4

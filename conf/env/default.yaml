@@ -1,5 +1,7 @@
 control: delta                     # delta (thesis) or absolute
 max_delta: 0.1
 touch: continuous                  # continuous, boolean or log
-backend: gym
+backend: native                    # native (batched MuJoCo rollout) or gym (gymnasium-robotics)
+num_envs: 32                       # hands stepped together by the native backend (gym: 1)
+num_threads: null                  # rollout threads; null = one per core
 obs_norm: true                     # running mean/std of the state (torchrl VecNormV2)

@@ -27,11 +27,15 @@ def fit_budget(cfg: DictConfig) -> tuple[DictConfig, list[str]]:
             node[key] = value
 
     algo = cfg.algo
+    # The collector steps every env of the batch together: batches are whole numbers of env steps.
+    n_envs = int(cfg.env.get("num_envs") or 1) if cfg.env.backend == "native" else 1
+    if n_envs > 1:
+        shrink(algo, "frames_per_batch", math.ceil(algo.frames_per_batch / n_envs) * n_envs)
     if algo.name == "ppo":
-        shrink(algo, "frames_per_batch", max(16, min(algo.frames_per_batch, total // 2 or 1)))
+        shrink(algo, "frames_per_batch", _whole(max(16, min(algo.frames_per_batch, total // 2 or 1)), n_envs))
         shrink(algo, "minibatch_size", min(algo.minibatch_size, algo.frames_per_batch))
     else:
-        shrink(algo, "frames_per_batch", max(1, min(algo.frames_per_batch, total // 8 or 1)))
+        shrink(algo, "frames_per_batch", _whole(max(1, min(algo.frames_per_batch, total // 8 or 1)), n_envs))
         # The collector plays random actions for whole batches: keep the warm-up a whole number of them.
         warmup = min(algo.init_random_frames, total // 4)
         shrink(algo, "init_random_frames", math.ceil(warmup / algo.frames_per_batch) * algo.frames_per_batch if warmup else 0)
@@ -48,3 +52,8 @@ def fit_budget(cfg: DictConfig) -> tuple[DictConfig, list[str]]:
         notes.append(f"checkpoint_every: {cfg.checkpoint_every} -> {every}")
         cfg.checkpoint_every = every
     return cfg, notes
+
+
+def _whole(frames: int, n_envs: int) -> int:
+    """``frames`` rounded up to a whole number of steps of ``n_envs`` envs."""
+    return math.ceil(frames / n_envs) * n_envs

@@ -34,10 +34,15 @@ def check_fm(cfg: DictConfig) -> None:
     )
 
 
-def env_from_cfg(cfg: DictConfig, *, object: str | None = None, seed: int | None = None) -> HandEnv:
-    """``make_env`` with the config's task, object, synergy and env options, plus obs normalization."""
+def env_from_cfg(cfg: DictConfig, *, object: str | None = None, seed: int | None = None, batched: bool = True) -> HandEnv:
+    """``make_env`` with the config's task, object, synergy and env options, plus obs normalization.
+
+    ``batched=True`` (training) steps ``env.num_envs`` hands at once on the native backend;
+    ``batched=False`` (evaluation) builds one unbatched hand.
+    """
     check_fm(cfg)
     options = OmegaConf.to_container(cfg.task.options, resolve=True)
+    num_envs = cfg.env.get("num_envs", None) if batched and cfg.env.backend == "native" else None
     env = make_env(
         cfg.task.name,
         object or cfg.object.name,
@@ -47,13 +52,15 @@ def env_from_cfg(cfg: DictConfig, *, object: str | None = None, seed: int | None
         max_delta=cfg.env.max_delta,
         backend=cfg.env.backend,
         touch=cfg.env.touch,
+        num_envs=num_envs,
+        num_threads=cfg.env.get("num_threads", None),
         seed=seed,
         **options,
     )
     if cfg.env.obs_norm:
         # Running mean/std of the state, floored at 0.01 and clipped to +-10 (as SB3's VecNormalize):
         # touch sensors are zero most of the time, and a first contact must not blow up the input.
-        env.append_transform(VecNormV2(in_keys=[keys.STATE], decay=0.9999, eps=1e-2))
+        env.append_transform(VecNormV2(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
         env.append_transform(ClipTransform(in_keys=[keys.STATE], low=-OBS_CLIP, high=OBS_CLIP))
     return env
 

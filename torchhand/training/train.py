@@ -5,6 +5,8 @@ No Hydra import here: ``recipes/train.py`` composes the config and calls this; t
 
 from __future__ import annotations
 
+import functools
+import os
 import time
 from pathlib import Path
 
@@ -23,6 +25,42 @@ from torchhand.training.evaluate import evaluate_policy, format_table, write_eva
 from torchhand.training.logging import RunLogger
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
+
+
+def _torch_threads(cfg, collecting: bool) -> None:
+    """While the native backend collects, its rollout pool has the cores and torch (a small MLP
+    forward per step) gets one thread; the gradient updates get them all."""
+    cores = int(cfg.get("torch_threads") or os.cpu_count() or 1)
+    torch.set_num_threads(1 if collecting and cfg.env.backend == "native" else cores)
+
+
+def _worker_env(cfg_container: dict, seed: int):
+    """Builds one collector worker's env in its own process (must be a picklable module function)."""
+    return env_from_cfg(OmegaConf.create(cfg_container), seed=seed)
+
+
+def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Collector:
+    """A TorchRL collector over ``env`` in this process, or over ``collector.num_workers`` copies of
+    it in worker processes (``collector.backend``: ``process``, or ``ray`` on a Ray cluster)."""
+    workers = int(cfg.collector.num_workers)
+    common = dict(
+        frames_per_batch=cfg.algo.frames_per_batch,
+        total_frames=frames_left,
+        init_random_frames=max(0, cfg.algo.get("init_random_frames", 0) - frames_done),
+        device=cfg.device,
+        auto_register_policy_transforms=False,  # the policy needs no env transform
+    )
+    if workers <= 1:
+        return Collector(env, policy, **common)
+    if cfg.env.obs_norm:
+        raise ValueError(
+            f"collector.num_workers={workers} with env.obs_norm=true: each worker would keep its own "
+            f"normalization statistics; set env.obs_norm=false (or num_workers=1)"
+        )
+    container = OmegaConf.to_container(cfg, resolve=True)
+    seed = int(cfg.seed) + frames_done
+    makers = [functools.partial(_worker_env, container, seed + 1000 * i) for i in range(workers)]
+    return Collector(makers, policy, backend=cfg.collector.backend, num_collectors=workers, sync=True, **common)
 
 
 def batch_stats(batch, task: str) -> dict[str, float]:
@@ -135,19 +173,13 @@ def train(cfg: DictConfig) -> dict:
     start_time = time.perf_counter()
     collect_time = update_time = 0.0
     if frames < total:
-        collector = Collector(
-            env,
-            agent.policy,
-            frames_per_batch=cfg.algo.frames_per_batch,
-            total_frames=total - frames,
-            init_random_frames=max(0, cfg.algo.get("init_random_frames", 0) - frames),
-            device=cfg.device,
-            auto_register_policy_transforms=False,  # the policy needs no env transform
-        )
+        collector = make_collector(cfg, env, agent.policy, total - frames, frames)
         bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
+        _torch_threads(cfg, collecting=True)
         t0 = time.perf_counter()
         for i, batch in enumerate(collector):
             t1 = time.perf_counter()
+            _torch_threads(cfg, collecting=False)
             frames += batch.numel()
             losses = agent.update(batch, progress=frames / total)
             t2 = time.perf_counter()
@@ -173,8 +205,10 @@ def train(cfg: DictConfig) -> dict:
                 reward=f"{stats.get('train/episode_reward', float('nan')):.2f}",
                 **{metric_key: f"{stats.get(f'train/{metric_key}', float('nan')):.3g}"},
             )
+            _torch_threads(cfg, collecting=True)
             t0 = time.perf_counter()
         bar.close()
+        _torch_threads(cfg, collecting=False)
         collector.shutdown()
     elapsed = time.perf_counter() - start_time
 
@@ -194,7 +228,7 @@ def train(cfg: DictConfig) -> dict:
 
 def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
     """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
-    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET)
+    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=False)
     norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
     if norm is not None and train_norm is not None:
         norm.load_state_dict(train_norm.state_dict())
@@ -216,7 +250,7 @@ def evaluate_checkpoint(
     cfg = OmegaConf.create(payload["meta"]["config"])
     cfg.seed = seed
     object = object or cfg.object.name
-    env = env_from_cfg(cfg, object=object, seed=seed)
+    env = env_from_cfg(cfg, object=object, seed=seed, batched=False)
     check_compatible(payload["meta"], layout(env, cfg.task.name))
     agent = make_agent(cfg, env, keys.STATE)
     load_policy_into(payload, agent, env, with_optimizers=False)
