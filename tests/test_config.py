@@ -95,3 +95,12 @@ def test_fm_on_fails_clearly_until_a_model_exists(tmp_path):
     cfg = make_cfg("fm=on", f"fm.checkpoint={tmp_path / 'missing.pt'}")
     with pytest.raises(FileNotFoundError, match="missing.pt"):
         env_from_cfg(cfg)
+
+
+def test_cluster_launchers_compose():
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose("config", overrides=["hydra/launcher=slurm"], return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert "SlurmLauncher" in launcher._target_ and launcher.timeout_min == 720 and launcher.cpus_per_task == 4
+

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
@@ -60,7 +61,10 @@ def env_from_cfg(cfg: DictConfig, *, object: str | None = None, seed: int | None
     if cfg.env.obs_norm:
         # Running mean/std of the state, floored at 0.01 and clipped to +-10 (as SB3's VecNormalize):
         # touch sensors are zero most of the time, and a first contact must not blow up the input.
-        env.append_transform(VecNormV2(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
+        with warnings.catch_warnings():  # batched envs: reduce_batch_dims is what we want (tested)
+            warnings.filterwarnings("ignore", message="Support of VecNormV2 for containers with non-empty batch-size")
+            norm = VecNormV2(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True)
+        env.append_transform(norm)
         env.append_transform(ClipTransform(in_keys=[keys.STATE], low=-OBS_CLIP, high=OBS_CLIP))
     return env
 
