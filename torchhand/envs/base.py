@@ -109,14 +109,3 @@ class HandEnv(TransformedEnv):
                     transform.set_seed(int(torch.randint(2**62, (), generator=seeds)))
         return next_seed
 
-
-def hand_of(env: EnvBase) -> HandModel:
-    """The :class:`HandModel` behind a torchhand env (base or transformed)."""
-    from torchhand.envs.gym_backend import HandObservation
-
-    if isinstance(getattr(env, "hand", None), HandModel):
-        return env.hand
-    for transform in getattr(env, "transform", ()):
-        if isinstance(transform, HandObservation):
-            return transform.hand
-    raise TypeError(f"{type(env).__name__} is not a torchhand env: build it with torchhand.envs.make_base_env")

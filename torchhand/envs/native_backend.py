@@ -25,8 +25,7 @@ from torchrl.envs import EnvBase
 from torchhand import keys
 from torchhand.envs.constants import TOUCH_MODES
 from torchhand.envs.model import N_SETTLE_STEPS, N_SUBSTEPS, RESET_MIN_HEIGHT, HandModel, hand_model
-from torchhand.envs.reset import ResetOptions
-from torchhand.geometry import euler_xyz_to_quat, quat_mul_np
+from torchhand.envs.reset import ResetOptions, sample_starts
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 MAX_RESET_TRIES = 100
@@ -159,25 +158,8 @@ class NativeHandEnv(EnvBase):
         return TensorDict(self._flags(out), batch_size=self.batch_size, device=self.device)
 
     def _start_states(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """``k`` episode starts and their rest controls (rad), drawn as :func:`reset.reset_sim` does."""
-        h, opts, rng = self.hand, self.reset_options, self.rng
-        qpos = np.tile(self._init_qpos, (k, 1))
-        ctrl = np.tile(h.ctrl_center, (k, 1))
-        w = h.wrist_index
-        if isinstance(opts.initial_wrist, str):
-            ctrl[:, w] = rng.uniform(h.ctrl_low[w], h.ctrl_high[w], size=(k, len(w)))
-        elif opts.initial_wrist is not None:
-            ctrl[:, w] = np.clip(np.asarray(opts.initial_wrist, np.float64), h.ctrl_low[w], h.ctrl_high[w])
-        if opts.initial_wrist is not None:
-            qpos[:, h.hand_qpos_adr[h.actuator_joint[w]]] = ctrl[:, w]
-        obj = h.object_qpos_adr
-        pos, quat = qpos[:, obj[:3]], qpos[:, obj[3:]]
-        if opts.randomize_orientation:
-            quat = quat_mul_np(euler_xyz_to_quat(rng.uniform(-np.pi, np.pi, size=(k, 3))), quat)
-        if opts.randomize_position:
-            pos = pos + rng.normal(scale=opts.position_std, size=(k, 3))
-        qpos[:, obj[:3]] = pos
-        qpos[:, obj[3:]] = quat / np.linalg.norm(quat, axis=-1, keepdims=True)
+        """``k`` episode starts as full physics states, and their rest controls (rad)."""
+        qpos, ctrl = sample_starts(self.hand, self._init_qpos, self.reset_options, self.rng, k)
         states = np.tile(self._template, (k, 1))
         states[:, 0] = 0.0
         states[:, self._qpos] = qpos

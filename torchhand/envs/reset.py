@@ -47,18 +47,30 @@ class ResetOptions:
             raise ValueError(f"position_std={self.position_std} must be >= 0")
 
 
-def rest_control(hand: HandModel, options: ResetOptions, rng: np.random.Generator) -> np.ndarray:
-    """Control (rad) held while the object settles at reset: range centres and the wrist option."""
-    ctrl = hand.ctrl_center.copy()
-    wrist = options.initial_wrist
-    if wrist is None:
-        return ctrl
+def sample_starts(
+    hand: HandModel, init_qpos: np.ndarray, options: ResetOptions, rng: np.random.Generator, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``k`` episode starts, drawn at once: qpos [k, nq] before the settle and the rest control [k, nu]
+    (rad) held during it. Both backends draw their starts here, in this order: wrist, orientation,
+    position."""
+    qpos = np.tile(init_qpos, (k, 1))
+    ctrl = np.tile(hand.ctrl_center, (k, 1))
     w = hand.wrist_index
-    if isinstance(wrist, str):
-        ctrl[w] = rng.uniform(hand.ctrl_low[w], hand.ctrl_high[w])
-    else:
-        ctrl[w] = np.clip(np.asarray(wrist, np.float64), hand.ctrl_low[w], hand.ctrl_high[w])
-    return ctrl
+    if isinstance(options.initial_wrist, str):
+        ctrl[:, w] = rng.uniform(hand.ctrl_low[w], hand.ctrl_high[w], size=(k, len(w)))
+    elif options.initial_wrist is not None:
+        ctrl[:, w] = np.clip(np.asarray(options.initial_wrist, np.float64), hand.ctrl_low[w], hand.ctrl_high[w])
+    if options.initial_wrist is not None:  # start the wrist there rather than let it swing there
+        qpos[:, hand.hand_qpos_adr[hand.actuator_joint[w]]] = ctrl[:, w]
+    obj = hand.object_qpos_adr
+    pos, quat = qpos[:, obj[:3]], qpos[:, obj[3:]]
+    if options.randomize_orientation:
+        quat = quat_mul_np(euler_xyz_to_quat(rng.uniform(-np.pi, np.pi, size=(k, 3))), quat)
+    if options.randomize_position:
+        pos = pos + rng.normal(scale=options.position_std, size=(k, 3))
+    qpos[:, obj[:3]] = pos
+    qpos[:, obj[3:]] = quat / np.linalg.norm(quat, axis=-1, keepdims=True)
+    return qpos, ctrl
 
 
 def reset_sim(
@@ -74,23 +86,13 @@ def reset_sim(
     gymnasium-robotics does.
     """
     model = hand.model
+    qpos, ctrl = sample_starts(hand, init_qpos, options, rng, 1)
+    qpos, ctrl = qpos[0], ctrl[0]
     data.time = 0.0
-    data.qpos[:] = init_qpos
+    data.qpos[:] = qpos
     data.qvel[:] = 0.0
     if model.na:
         data.act[:] = 0.0
-    ctrl = rest_control(hand, options, rng)
-    if options.initial_wrist is not None:  # start the wrist there rather than let it swing there
-        wrist_q = hand.hand_qpos_adr[hand.actuator_joint[hand.wrist_index]]
-        data.qpos[wrist_q] = ctrl[hand.wrist_index]
-    obj = hand.object_qpos_adr
-    pos, quat = init_qpos[obj[:3]].copy(), init_qpos[obj[3:]].copy()
-    if options.randomize_orientation:
-        quat = quat_mul_np(euler_xyz_to_quat(rng.uniform(-np.pi, np.pi, size=3)), quat)
-    if options.randomize_position:
-        pos = pos + rng.normal(scale=options.position_std, size=3)
-    data.qpos[obj[:3]] = pos
-    data.qpos[obj[3:]] = quat / np.linalg.norm(quat)
     mujoco.mj_forward(model, data)
     data.qacc_warmstart[:] = 0.0  # as a fresh rollout call starts: see gym_backend._ThesisReset
     settle(model, data, ctrl)
