@@ -37,6 +37,11 @@ TOUCH_PREV = "touch_prev"  # touch one step back (StateConcat)
 CTRL_TARGET = "ctrl_target"  # the targets DeltaActionClip integrates (its inner action units)
 SYNERGY_POS = "synergy_pos"  # actuator positions expressed in synergy coordinates (SynergyProjection)
 
+# The forward model (torchhand.models.forward_model).
+LATENT = "latent"  # [d] the encoder's tanh bottleneck: what the policy sees with fm=on
+PRED_TOUCH = "pred_touch"  # [92] predicted next touch
+PRED_POSE = "pred_pose"  # [7] predicted next object pose
+
 
 def reward_term(name: str) -> tuple[str, str]:
     """Nested key under which a task writes the unweighted reward term ``name``.

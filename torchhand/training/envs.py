@@ -14,6 +14,9 @@ from torchhand.envs.make import make_env
 from torchhand.transforms import StateConcat
 
 OBS_CLIP = 10.0
+# TorchRL warns at first use that VecNormV2 on batched envs is experimental; reduce_batch_dims is
+# what torchhand wants there and its statistics are tested to load into an unbatched eval env.
+warnings.filterwarnings("ignore", message="Support of VecNormV2 for containers with non-empty batch-size")
 #: Where the forward-model issue ships the default model for ``fm=on``.
 DEFAULT_FM_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "default_fm" / "forward_model.pt"
 
@@ -61,10 +64,7 @@ def env_from_cfg(cfg: DictConfig, *, object: str | None = None, seed: int | None
     if cfg.env.obs_norm:
         # Running mean/std of the state, floored at 0.01 and clipped to +-10 (as SB3's VecNormalize):
         # touch sensors are zero most of the time, and a first contact must not blow up the input.
-        with warnings.catch_warnings():  # batched envs: reduce_batch_dims is what we want (tested)
-            warnings.filterwarnings("ignore", message="Support of VecNormV2 for containers with non-empty batch-size")
-            norm = VecNormV2(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True)
-        env.append_transform(norm)
+        env.append_transform(VecNormV2(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
         env.append_transform(ClipTransform(in_keys=[keys.STATE], low=-OBS_CLIP, high=OBS_CLIP))
     return env
 
