@@ -27,7 +27,8 @@ def make_cfg(*overrides):
 @pytest.mark.parametrize("task", ALL_TASKS)
 def test_every_combination_composes_and_builds_its_env(task, object, synergy, algo):
     cfg = make_cfg(f"task={task}", f"object={object}", f"synergy={synergy}", f"algo={algo}")
-    env = env_from_cfg(cfg, seed=0)
+    assert cfg.algo.name == algo and cfg.task.name == task
+    env = env_from_cfg(cfg, seed=0, batched=algo == "sac")  # both the batched and the single env
     assert env.observation_spec[keys.STATE].shape[-1] == (249 if task == "rotate" else 245)
     assert env.base_env is not None and env.hand.object == object
 
