@@ -95,28 +95,16 @@ class HandObservation(Transform):
     RAW = ("observation", "achieved_goal", "desired_goal", REST_CTRL_OBS)
 
     def __init__(self, hand: HandModel):
-        super().__init__(in_keys=["observation", REST_CTRL_OBS], out_keys=list(self._widths(hand)))
+        super().__init__(in_keys=["observation", REST_CTRL_OBS], out_keys=list(hand.observation_widths))
         self.hand = hand
         self.register_buffer("_act_joint", torch.as_tensor(hand.actuator_joint))
         # float64, as the physics: both backends compute actuator_pos identically, then cast.
         self.register_buffer("_center", torch.as_tensor(hand.ctrl_center, dtype=torch.float64))
         self.register_buffer("_half", torch.as_tensor(hand.ctrl_half_range, dtype=torch.float64))
 
-    @staticmethod
-    def _widths(hand: HandModel) -> dict[str, int]:
-        return {
-            keys.JOINT_POS: hand.n_joints,
-            keys.JOINT_VEL: hand.n_joints,
-            keys.OBJECT_VEL: 6,
-            keys.OBJECT_POSE: 7,
-            keys.TOUCH: hand.n_touch,
-            keys.ACTUATOR_POS: hand.nu,
-            keys.REST_CTRL: hand.nu,
-        }
-
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         obs = next_tensordict.get("observation").to(torch.float64)
-        widths = self._widths(self.hand)
+        widths = self.hand.observation_widths
         sizes = [widths[k] for k in (keys.JOINT_POS, keys.JOINT_VEL, keys.OBJECT_VEL, keys.OBJECT_POSE, keys.TOUCH)]
         jpos, jvel, ovel, opose, touch = obs.split(sizes, dim=-1)
         act_pos = (jpos[..., self._act_joint] - self._center) / self._half
@@ -147,7 +135,7 @@ class HandObservation(Transform):
         for key in self.RAW:
             if key in observation_spec.keys():
                 del observation_spec[key]
-        for key, width in self._widths(self.hand).items():
+        for key, width in self.hand.observation_widths.items():
             observation_spec[key] = Unbounded(shape=(*shape, width), dtype=torch.float32, device=device)
         return observation_spec
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from torchhand import keys
 from torchhand.envs.constants import (
     HAND_PREFIX,
     OBJECT_GEOM,
@@ -140,6 +141,19 @@ class HandModel:
     @property
     def n_joints(self) -> int:
         return len(self.hand_joint_names)
+
+    @property
+    def observation_widths(self) -> dict[str, int]:
+        """Width of each base-env observation, in the order the backends write them."""
+        return {
+            keys.JOINT_POS: self.n_joints,
+            keys.JOINT_VEL: self.n_joints,
+            keys.OBJECT_VEL: 6,
+            keys.OBJECT_POSE: 7,
+            keys.TOUCH: self.n_touch,
+            keys.ACTUATOR_POS: self.nu,
+            keys.REST_CTRL: self.nu,
+        }
 
     @property
     def ctrl_center(self) -> np.ndarray:

@@ -87,12 +87,8 @@ class NativeHandEnv(EnvBase):
     # --- specs ----------------------------------------------------------------------------------
     def _make_specs(self) -> None:
         h, shape = self.hand, self.batch_size
-        widths = {
-            keys.TOUCH: h.n_touch, keys.OBJECT_POSE: 7, keys.OBJECT_VEL: 6, keys.JOINT_POS: h.n_joints,
-            keys.JOINT_VEL: h.n_joints, keys.ACTUATOR_POS: h.nu, keys.REST_CTRL: h.nu,
-        }
         self.observation_spec = Composite(
-            {k: Unbounded((*shape, w), dtype=torch.float32, device=self.device) for k, w in widths.items()},
+            {k: Unbounded((*shape, w), dtype=torch.float32, device=self.device) for k, w in h.observation_widths.items()},
             shape=shape, device=self.device,
         )
         self.action_spec = Bounded(-1.0, 1.0, shape=(*shape, h.nu), dtype=torch.float32, device=self.device)

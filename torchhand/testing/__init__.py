@@ -37,16 +37,7 @@ class RecordingEnv(EnvBase):
         h, shape = self.hand, self.batch_size
         nu = h.nu
         self.observation_spec = Composite(
-            {
-                keys.TOUCH: Unbounded((*shape, h.n_touch)),
-                keys.OBJECT_POSE: Unbounded((*shape, 7)),
-                keys.OBJECT_VEL: Unbounded((*shape, 6)),
-                keys.JOINT_POS: Unbounded((*shape, h.n_joints)),
-                keys.JOINT_VEL: Unbounded((*shape, h.n_joints)),
-                keys.ACTUATOR_POS: Unbounded((*shape, nu)),
-                keys.REST_CTRL: Unbounded((*shape, nu)),
-            },
-            shape=shape,
+            {k: Unbounded((*shape, w)) for k, w in h.observation_widths.items()}, shape=shape
         )
         self.action_spec = Bounded(-1.0, 1.0, shape=(*shape, nu))
         self.reward_spec = Unbounded((*shape, 1))

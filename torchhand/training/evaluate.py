@@ -59,6 +59,11 @@ def evaluate_policy(env, policy, episodes: int, task: str) -> dict:
     }
 
 
+def trained_vs_random(env, policy, episodes: int, task: str) -> dict:
+    """The Table 4.4 pair: ``policy`` (deterministic) and a uniform random policy, on the same env."""
+    return {"trained": evaluate_policy(env, policy, episodes, task), "random": evaluate_policy(env, None, episodes, task)}
+
+
 def format_table(task: str, results: dict) -> str:
     """Markdown table: rows metric / reward / max, columns trained / random."""
     cols = [c for c in ("trained", "random") if c in results]

@@ -17,11 +17,11 @@ from torchrl.collectors import Collector
 
 from torchhand import keys
 from torchhand.tasks import TASKS
-from torchhand.training.agents import make_agent
+from torchhand.training.agents import AGENTS, make_agent
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of
-from torchhand.training.evaluate import evaluate_policy, format_table, write_eval
+from torchhand.training.evaluate import format_table, trained_vs_random, write_eval
 from torchhand.training.logging import RunLogger
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
@@ -141,9 +141,9 @@ def _resolve_start(cfg) -> tuple[Run, Path | None]:
 
 def train(cfg: DictConfig) -> dict:
     """Train the configured agent; return the final metrics (``eval/...`` and ``train/...``)."""
+    if cfg.algo.name not in AGENTS:  # before fit_budget, which sizes batches per algo
+        raise ValueError(f"unknown algo {cfg.algo.name!r}; choose one of: {', '.join(map(repr, AGENTS))}")
     cfg, notes = fit_budget(cfg)
-    if cfg.algo.name not in ("ppo", "sac"):
-        raise ValueError(f"unknown algo {cfg.algo.name!r}; choose 'ppo' or 'sac'")
     run, resume_from = _resolve_start(cfg)
     torch.manual_seed(cfg.seed)
     task = cfg.task.name
@@ -233,9 +233,7 @@ def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = 
     if norm is not None and train_norm is not None:
         norm.load_state_dict(train_norm.state_dict())
         norm.freeze()
-    trained = evaluate_policy(env, policy, episodes, cfg.task.name)
-    random = evaluate_policy(env, None, episodes, cfg.task.name)
-    return {"trained": trained, "random": random}
+    return trained_vs_random(env, policy, episodes, cfg.task.name)
 
 
 def evaluate_checkpoint(
@@ -257,10 +255,7 @@ def evaluate_checkpoint(
     norm = obs_norm_of(env)
     if norm is not None:
         norm.freeze()
-    results = {
-        "trained": evaluate_policy(env, agent.policy, episodes, cfg.task.name),
-        "random": evaluate_policy(env, None, episodes, cfg.task.name),
-    }
+    results = trained_vs_random(env, agent.policy, episodes, cfg.task.name)
     path = Path(out) if out else Path(checkpoint).resolve().parent.parent / "eval.json"
     write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"])
     print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")
