@@ -23,6 +23,7 @@ resume: false                       # continue <run_dir>/checkpoints/last.pt
 checkpoint: null                    # or continue this checkpoint (into its own run directory)
 init_from: null                     # start a new run from this checkpoint's policy (curriculum)
 progress: true                      # tqdm progress bar
+collect: false                      # record the run's transitions in <run_dir>/transitions (forward-model data)
 collector:                          # where experience is collected (docs/scaling.md)
   num_workers: 1                    # > 1: that many worker processes, each with its own batch of hands
   backend: process                  # process (this machine) or ray (a Ray cluster)

@@ -89,13 +89,12 @@ def test_short_runs_fit_their_budget(algo):
     assert cfg.total_frames % cfg.algo.frames_per_batch == 0 and cfg.total_frames >= 1000
 
 
-def test_fm_on_fails_clearly_until_a_model_exists(tmp_path):
-    cfg = make_cfg("fm=on")
-    with pytest.raises(FileNotFoundError, match="fm=on needs a forward-model checkpoint.*forward_model.pt.*fm=off"):
-        env_from_cfg(cfg)
+def test_fm_on_with_a_missing_or_wrong_checkpoint_fails_clearly(tmp_path):
     cfg = make_cfg("fm=on", f"fm.checkpoint={tmp_path / 'missing.pt'}")
-    with pytest.raises(FileNotFoundError, match="missing.pt"):
+    with pytest.raises(FileNotFoundError, match="missing.pt.*recipes.train_fm"):
         env_from_cfg(cfg)
+    with pytest.raises(ValueError, match="fm.critic='q'"):
+        env_from_cfg(make_cfg("fm=on", "fm.critic=q"))
 
 
 def test_cluster_launchers_compose():

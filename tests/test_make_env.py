@@ -11,7 +11,8 @@ from torchhand import keys, make_env
 from torchhand.envs.gym_backend import HandObservation
 from torchhand.synergies import ADHOC_GROUPS
 from torchhand.tasks import TASKS
-from torchhand.transforms import DeltaActionClip, StateConcat, SynergyProjection
+from torchhand.models.forward_model import make_forward_model
+from torchhand.transforms import AppliedAction, DeltaActionClip, ForwardModelEncoding, StateConcat, SynergyProjection
 
 
 @pytest.mark.parametrize("synergy", ALL_SYNERGIES)
@@ -32,7 +33,9 @@ def test_every_combination(task, object, synergy):
 def test_transform_order_is_pinned():
     env = make_env("lift", "egg")
     order = [type(t) for t in env.transform]
-    assert order == [StepCounter, TASKS["lift"], StateConcat, SynergyProjection, DeltaActionClip, RewardSum]
+    assert order == [StepCounter, AppliedAction, TASKS["lift"], StateConcat, SynergyProjection, DeltaActionClip, RewardSum]
+    with_fm = make_env("lift", "egg", fm=make_forward_model(245, 20, latent_dim=4))
+    assert [type(t) for t in with_fm.transform][3:5] == [StateConcat, ForwardModelEncoding]
     gym = make_env("lift", "egg", backend="gym")
     assert [type(t) for t in gym.transform][:2] == [HandObservation, StepCounter]
     absolute = make_env("lift", "egg", control="absolute")
@@ -97,13 +100,13 @@ def test_seed_drives_the_task_randomness():
 
 def test_options_reach_the_env_and_the_task():
     env = make_env("rotate", "pen", axis="x", max_steps=5, tolerance=0.1, touch="boolean")
-    task = env.transform[1]
+    task = env.transform[2]
     assert task.axis == "x" and task.tolerance == 0.1
     td = env.rollout(20)
     assert td.shape == (5,)
     assert set(td["next", keys.TOUCH].unique().tolist()) <= {0.0, 1.0}
     env = make_env("lift", "cube", synergy="human", num_synergies=3, max_delta=0.05)
-    assert env.action_spec.shape == (3,) and env.transform[4].max_delta == 0.05
+    assert env.action_spec.shape == (3,) and env.transform[5].max_delta == 0.05
 
 
 def test_bad_options():

@@ -1,6 +1,5 @@
 """The native batched backend: parity with gymnasium-robotics, batches, partial resets, seeding."""
 
-import numpy as np
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs

@@ -6,8 +6,6 @@ rotation library for them would add a dependency and a conversion at every call.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 

@@ -36,11 +36,21 @@ STATE = "state"  # concatenated policy input (StateConcat)
 TOUCH_PREV = "touch_prev"  # touch one step back (StateConcat)
 CTRL_TARGET = "ctrl_target"  # the targets DeltaActionClip integrates (its inner action units)
 SYNERGY_POS = "synergy_pos"  # actuator positions expressed in synergy coordinates (SynergyProjection)
+APPLIED_ACTION = "applied_action"  # [20] the absolute targets the base env received this step (AppliedAction)
 
 # The forward model (torchhand.models.forward_model).
 LATENT = "latent"  # [d] the encoder's tanh bottleneck: what the policy sees with fm=on
 PRED_TOUCH = "pred_touch"  # [92] predicted next touch
 PRED_POSE = "pred_pose"  # [7] predicted next object pose
+PRED_CONTACT = "pred_contact"  # [92] logits of "this sensor touches next step" (the contact head)
+PRED_LOG_TOUCH = "pred_log_touch"  # [92] predicted log of the next reading where it touches (the contact head)
+
+# Transition datasets (torchhand.data): one row per env step, s_t, a_t and what followed.
+NEXT_TOUCH = "next_touch"  # [92] touch at t+1
+NEXT_POSE = "next_pose"  # [7] object pose at t+1
+POLICY_ACTION = "policy_action"  # [k] the policy's own action (synergy / delta coordinates)
+OBJECT_ID = "object_id"  # [] int8 index into torchhand.envs.constants.OBJECTS
+TASK_ID = "task_id"  # [] int8 index into the dataset's task list (metadata)
 
 
 def reward_term(name: str) -> tuple[str, str]:

@@ -6,6 +6,10 @@ episodes: 100
 seed: 0
 out: null              # default: eval.json in the checkpoint's run directory (other objects kept)
 
+defaults:
+  - _self_
+  - override hydra/job_logging: stdout   # log to the console only: no <recipe>.log in the working directory
+
 hydra:
   run:
     dir: .

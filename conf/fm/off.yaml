@@ -1,2 +1,3 @@
 enabled: false
 checkpoint: null
+critic: state

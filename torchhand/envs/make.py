@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+from pathlib import Path
 
 import torch
 from torchrl.envs import RewardSum
@@ -11,7 +12,7 @@ from torchhand import keys
 from torchhand.envs.base import HandEnv, make_base_env
 from torchhand.envs.constants import check_choice
 from torchhand.tasks import TASKS, make_task
-from torchhand.transforms import DEFAULT_LAYOUT, DeltaActionClip, StateConcat, SynergyProjection
+from torchhand.transforms import DEFAULT_LAYOUT, AppliedAction, DeltaActionClip, ForwardModelEncoding, StateConcat, SynergyProjection
 
 CONTROLS = ("delta", "absolute")
 _BASE_OPTIONS = frozenset(inspect.signature(make_base_env).parameters) - {"object", "backend", "seed"}
@@ -44,15 +45,18 @@ def make_env(
     backend: str = "native",
     seed: int | None = None,
     goal_in_state: bool | None = None,
+    fm: str | Path | torch.nn.Module | None = None,
     **task_options,
 ) -> HandEnv:
     """The standard env: base env -> task -> state -> synergy -> relative control -> episode reward.
 
     Transforms, in ``Compose`` order (TorchRL runs the inverse, action-side, from the last one in):
 
-    1. the base env's ``StepCounter(max_steps)`` (after the gym backend's ``HandObservation``);
+    1. the base env's ``StepCounter(max_steps)`` (after the gym backend's ``HandObservation``),
+       then ``AppliedAction`` (observes the 20 targets the physics received, for datasets);
     2. the task (``reward``, ``terminated`` on a drop, its metric and reward terms);
-    3. ``StateConcat`` writes ``state`` (the named observations stay beside it);
+    3. ``StateConcat`` writes ``state`` (the named observations stay beside it); with ``fm``,
+       ``ForwardModelEncoding`` then writes ``latent`` (the rotate goal appended to the code);
     4. ``SynergyProjection`` maps synergy coordinates to the 20 absolute targets;
     5. ``DeltaActionClip`` (``control="delta"``) integrates the policy's action in synergy
        coordinates, at most ``max_delta`` of each half range per step;
@@ -70,6 +74,8 @@ def make_env(
         backend: see :func:`~torchhand.envs.make_base_env`.
         seed: seeds the env and its random tasks.
         goal_in_state: append ``goal_quat`` to ``state`` (default: for rotate, as in Table 4.3).
+        fm: a forward model whose code the policy can see as ``latent``: ``"default"`` (shipped
+            with torchhand), a ``recipes.train_fm`` checkpoint path, or a module; ``None``: none.
         **task_options: base-env options (``max_steps``, ``touch``, ``randomize_position``,
             ``randomize_orientation``, ``position_std``, ``initial_wrist``) override the task's
             thesis defaults (Table 4.3); the rest go to the task (``weights``, ``axis``, ...).
@@ -88,12 +94,23 @@ def make_env(
     base_options.update({k: v for k, v in task_options.items() if k in _BASE_OPTIONS})
     options = {k: v for k, v in task_options.items() if k not in _BASE_OPTIONS}
     env = make_base_env(object, backend=backend, **base_options)
+    env.append_transform(AppliedAction())
     try:
         env.append_transform(make_task(task, env.hand, **options))
     except TypeError as err:  # an unknown keyword: say which ones the user can pass
         allowed = sorted(_BASE_OPTIONS | set(inspect.signature(TASKS[task]).parameters) - {"hand", "kwargs"})
         raise TypeError(f"make_env({task!r}): {err}; options are {allowed}") from None
-    env.append_transform(StateConcat(state_layout(task, goal_in_state)))
+    layout = state_layout(task, goal_in_state)
+    env.append_transform(StateConcat(layout))
+    if fm is not None:
+        encoding = ForwardModelEncoding(fm, append_keys=[k for k in layout if k == keys.GOAL_QUAT])
+        touch = base_options.get("touch", "continuous")
+        if encoding.meta.get("touch", touch) != touch:
+            raise ValueError(
+                f"the forward model {encoding.meta.get('path')} was trained on touch={encoding.meta['touch']!r} "
+                f"readings and this env reads touch={touch!r}; build the env with touch={encoding.meta['touch']!r}"
+            )
+        env.append_transform(encoding)
     env.append_transform(SynergyProjection(synergy, num_synergies=num_synergies, hand=env.hand))
     if control == "delta":
         env.append_transform(DeltaActionClip(max_delta))

@@ -24,7 +24,7 @@ from torchrl.envs import EnvBase
 
 from torchhand import keys
 from torchhand.envs.constants import TOUCH_MODES
-from torchhand.envs.model import N_SETTLE_STEPS, N_SUBSTEPS, RESET_MIN_HEIGHT, HandModel, hand_model
+from torchhand.envs.model import N_SETTLE_STEPS, N_SUBSTEPS, RESET_MIN_HEIGHT, hand_model
 from torchhand.envs.reset import ResetOptions, sample_starts
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS

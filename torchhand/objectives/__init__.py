@@ -1,5 +1,18 @@
-"""Losses: the thesis's forward-model loss (eqs. 3.8-3.10)."""
+"""Losses: the thesis's forward-model loss (eqs. 3.8-3.10), torchhand's contact loss, metrics."""
 
-from torchhand.objectives.forward_model_loss import forward_model_loss
+from torchhand.objectives.forward_model import LOSSES, ForwardModelLoss
+from torchhand.objectives.forward_model_loss import (
+    CONTACT_THRESHOLD,
+    forward_model_contact_loss,
+    forward_model_loss,
+    forward_model_metrics,
+)
 
-__all__ = ["forward_model_loss"]
+__all__ = [
+    "CONTACT_THRESHOLD",
+    "LOSSES",
+    "ForwardModelLoss",
+    "forward_model_contact_loss",
+    "forward_model_loss",
+    "forward_model_metrics",
+]

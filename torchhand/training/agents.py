@@ -26,10 +26,10 @@ def _loss_terms(loss_td: TensorDictBase) -> dict[str, torch.Tensor]:
 class PPOAgent:
     """ClipPPOLoss with GAE advantages, several epochs of shuffled minibatches per batch."""
 
-    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int):
+    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int):
         self.cfg = cfg
         self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes)
-        self.critic = make_value(obs_key, obs_dim, cfg.hidden_sizes)
+        self.critic = make_value(critic_key, critic_dim, cfg.hidden_sizes)
         self.loss = instantiate(cfg.loss)(actor_network=self.actor, critic_network=self.critic)
         self.gae = instantiate(cfg.gae)(value_network=self.critic)
         self.optimizer = instantiate(cfg.optimizer)(self.loss.parameters())
@@ -80,11 +80,11 @@ class PPOAgent:
 class SACAgent:
     """SACLoss with twin Q networks, SoftUpdate targets and a uniform replay buffer."""
 
-    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int):
+    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int):
         self.cfg = cfg
         act_dim = action_spec.shape[-1]
         self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes)
-        self.qvalue = make_qvalue(obs_key, obs_dim, act_dim, cfg.hidden_sizes)
+        self.qvalue = make_qvalue(critic_key, critic_dim, act_dim, cfg.hidden_sizes)
         self.loss = instantiate(cfg.loss)(actor_network=self.actor, qvalue_network=self.qvalue, action_spec=action_spec)
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
         self.target_update = instantiate(cfg.target_update)(self.loss)
@@ -134,9 +134,11 @@ class SACAgent:
 AGENTS = {"ppo": PPOAgent, "sac": SACAgent}
 
 
-def make_agent(cfg: DictConfig, env, obs_key: str):
-    """The agent named by ``cfg.algo.name`` for ``env``'s action and ``obs_key`` observation."""
+def make_agent(cfg: DictConfig, env, obs_key: str, critic_key: str | None = None):
+    """The agent named by ``cfg.algo.name`` for ``env``'s action; the actor reads ``obs_key``, the
+    critic ``critic_key`` (default: the same)."""
     if cfg.algo.name not in AGENTS:
         raise ValueError(f"unknown algo {cfg.algo.name!r}; choose one of: {', '.join(map(repr, AGENTS))}")
-    obs_dim = int(env.observation_spec[obs_key].shape[-1])
-    return AGENTS[cfg.algo.name](cfg.algo, env.action_spec, obs_key, obs_dim)
+    critic_key = critic_key or obs_key
+    dims = [int(env.observation_spec[k].shape[-1]) for k in (obs_key, critic_key)]
+    return AGENTS[cfg.algo.name](cfg.algo, env.action_spec, obs_key, dims[0], critic_key, dims[1])

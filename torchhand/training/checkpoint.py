@@ -16,7 +16,7 @@ import torch
 
 CHECKPOINT_VERSION = 1
 #: what must agree between a checkpoint and the env it is loaded into
-LAYOUT_FIELDS = ("task", "action_dim", "obs_key", "obs_layout")
+LAYOUT_FIELDS = ("task", "action_dim", "obs_key", "obs_layout", "fm")
 
 
 def save_checkpoint(path: str | Path, payload: dict) -> Path:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import ClipTransform, VecNormV2
@@ -11,31 +10,31 @@ from torchrl.envs import ClipTransform, VecNormV2
 from torchhand import keys
 from torchhand.envs.base import HandEnv
 from torchhand.envs.make import make_env
-from torchhand.transforms import StateConcat
+from torchhand.transforms import ForwardModelEncoding, state_layout_of
 
 OBS_CLIP = 10.0
 # TorchRL warns at first use that VecNormV2 on batched envs is experimental; reduce_batch_dims is
 # what torchhand wants there and its statistics are tested to load into an unbatched eval env.
 warnings.filterwarnings("ignore", message="Support of VecNormV2 for containers with non-empty batch-size")
-#: Where the forward-model issue ships the default model for ``fm=on``.
-DEFAULT_FM_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "default_fm" / "forward_model.pt"
+FM_CRITIC_INPUTS = ("state", "latent")
 
 
-def check_fm(cfg: DictConfig) -> None:
-    """``fm=on`` needs a forward-model checkpoint; say which one is missing and how to get one."""
+def fm_source(cfg: DictConfig) -> str | None:
+    """The forward model ``fm=on`` uses (its checkpoint path, or ``"default"``), or ``None`` for fm=off."""
     if not cfg.fm.enabled:
-        return
-    path = Path(cfg.fm.checkpoint) if cfg.fm.checkpoint else DEFAULT_FM_CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"fm=on needs a forward-model checkpoint, and there is none at {path}. "
-            f"Train one (record transitions with `python -m recipes.collect`, then `python -m recipes.train_fm "
-            f"dataset=PATH`; both arrive with the forward-model pipeline and are not in this version) and pass "
-            f"fm.checkpoint=PATH, or train on the raw state with fm=off."
-        )
-    raise NotImplementedError(
-        f"fm=on: found {path}, but the ForwardModelEncoding transform is not in this version of torchhand; use fm=off"
-    )
+        return None
+    critic = cfg.fm.get("critic", "state")
+    if critic not in FM_CRITIC_INPUTS:
+        raise ValueError(f"fm.critic={critic!r}: choose 'state' (the critic sees the state) or 'latent' (the code, as the policy)")
+    return str(cfg.fm.checkpoint) if cfg.fm.checkpoint else "default"
+
+
+def policy_keys(cfg: DictConfig) -> tuple[str, str]:
+    """(actor input, critic input): ``state`` for both, or with ``fm=on`` ``latent`` for the actor
+    and ``fm.critic`` for the critic (thesis Figure 3.2; its future-work idea: the critic on the code)."""
+    if not cfg.fm.enabled:
+        return keys.STATE, keys.STATE
+    return keys.LATENT, keys.LATENT if cfg.fm.get("critic", "state") == "latent" else keys.STATE
 
 
 def env_from_cfg(cfg: DictConfig, *, object: str | None = None, seed: int | None = None, batched: bool = True) -> HandEnv:
@@ -44,7 +43,7 @@ def env_from_cfg(cfg: DictConfig, *, object: str | None = None, seed: int | None
     ``batched=True`` (training) steps ``env.num_envs`` hands at once on the native backend;
     ``batched=False`` (evaluation) builds one unbatched hand.
     """
-    check_fm(cfg)
+    fm = fm_source(cfg)
     options = OmegaConf.to_container(cfg.task.options, resolve=True)
     num_envs = cfg.env.get("num_envs", None) if batched and cfg.env.backend == "native" else None
     env = make_env(
@@ -59,6 +58,7 @@ def env_from_cfg(cfg: DictConfig, *, object: str | None = None, seed: int | None
         num_envs=num_envs,
         num_threads=cfg.env.get("num_threads", None),
         seed=seed,
+        fm=fm,
         **options,
     )
     if cfg.env.obs_norm:
@@ -77,12 +77,16 @@ def obs_norm_of(env: HandEnv) -> VecNormV2 | None:
 
 
 def layout(env: HandEnv, task: str) -> dict:
-    """What a checkpoint records about the env so that loading it elsewhere can be checked."""
-    concat = next(t for t in env.transform if isinstance(t, StateConcat))
-    spec = env.observation_spec
+    """What a checkpoint records about the env so that loading it elsewhere can be checked.
+
+    ``fm`` is the digest of the forward model whose code the policy sees (``None`` without one):
+    a policy trained on one model's code means nothing on another's.
+    """
+    encoding = next((t for t in env.transform if isinstance(t, ForwardModelEncoding)), None)
     return {
         "task": task,
         "action_dim": int(env.action_spec.shape[-1]),
-        "obs_key": keys.STATE,
-        "obs_layout": [[str(k), int(spec[k].shape[-1])] for k in concat.in_keys],
+        "obs_key": keys.STATE if encoding is None else keys.LATENT,
+        "obs_layout": [[k, w] for k, w in state_layout_of(env)],
+        "fm": None if encoding is None else encoding.meta.get("id", "module"),
     }

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchhand import keys
+from torchhand.atomic import write_json_atomic
 from torchhand.tasks import TASKS
 
 #: what each task's key metric means per episode
@@ -89,9 +89,7 @@ def write_eval(path: str | Path, object: str, entry: dict, **header) -> dict:
     data.setdefault("results", {})[object] = entry
     if not all(math.isfinite(v) for v in _numbers(entry)):
         raise ValueError(f"evaluation produced non-finite numbers: {entry}")
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
+    write_json_atomic(path, data)
     return data
 
 

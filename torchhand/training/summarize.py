@@ -5,10 +5,11 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 from pathlib import Path
 
 import yaml
+
+from torchhand.atomic import write_text_atomic
 
 
 def collect(sweep_dir: str | Path) -> list[dict]:
@@ -59,8 +60,6 @@ def summarize(sweep_dir: str | Path) -> list[dict]:
     writer.writeheader()
     writer.writerows(rows)
     for name, text in (("summary.md", table + "\n"), ("summary.csv", buf.getvalue())):
-        tmp = sweep_dir / f".{name}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, sweep_dir / name)
+        write_text_atomic(sweep_dir / name, text)
     print(table)
     return rows

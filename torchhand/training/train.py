@@ -16,13 +16,15 @@ from tqdm import tqdm
 from torchrl.collectors import Collector
 
 from torchhand import keys
+from torchhand.data import TransitionWriter, transitions_from_batch
 from torchhand.tasks import TASKS
 from torchhand.training.agents import AGENTS, make_agent
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
 from torchhand.training.config import fit_budget
-from torchhand.training.envs import env_from_cfg, layout, obs_norm_of
+from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
 from torchhand.training.evaluate import format_table, trained_vs_random, write_eval
 from torchhand.training.logging import RunLogger
+from torchhand.transforms import state_layout_of
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
 
@@ -81,6 +83,15 @@ def batch_stats(batch, task: str) -> dict[str, float]:
     return stats
 
 
+def _transition_writer(cfg, run, env) -> TransitionWriter:
+    """``collect=true``: the run's own experience, recorded as a forward-model dataset in
+    ``<run_dir>/transitions`` (the thesis collected its data while training the controller). A
+    resumed run appends to it; rows recorded after the last checkpoint of a killed run stay (they
+    are real transitions, only not replayed)."""
+    info = {"policy": f"training ({cfg.algo.name})", "seed": int(cfg.seed), "touch": cfg.env.touch}
+    return TransitionWriter(run.transitions, state_layout_of(env), tasks=[cfg.task.name], info=info)
+
+
 class Run:
     """A training run's directory layout."""
 
@@ -89,6 +100,7 @@ class Run:
         self.checkpoints = self.dir / "checkpoints"
         self.last = self.checkpoints / "last.pt"
         self.eval_json = self.dir / "eval.json"
+        self.transitions = self.dir / "transitions"
 
 
 def _payload(cfg, agent, env, frames: int) -> dict:
@@ -152,7 +164,7 @@ def train(cfg: DictConfig) -> dict:
     frames = start_frames = int(payload["meta"]["frames"]) if payload else 0
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
     env = env_from_cfg(cfg, seed=cfg.seed + frames)
-    agent = make_agent(cfg, env, keys.STATE)
+    agent = make_agent(cfg, env, *policy_keys(cfg))
     current = layout(env, task)
     if payload:
         check_compatible(payload["meta"], current)
@@ -172,6 +184,7 @@ def train(cfg: DictConfig) -> dict:
     stats: dict[str, float] = {}
     start_time = time.perf_counter()
     collect_time = update_time = 0.0
+    writer = _transition_writer(cfg, run, env) if cfg.get("collect", False) else None
     if frames < total:
         collector = make_collector(cfg, env, agent.policy, total - frames, frames)
         bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
@@ -187,6 +200,8 @@ def train(cfg: DictConfig) -> dict:
             collect_time += t1 - t0
             update_time += t2 - t1
             stats.update(batch_stats(batch, task))
+            if writer is not None:
+                writer.add(transitions_from_batch(batch, writer.layout, object=cfg.object.name, task_id=writer.task_id(task)))
             fps = batch.numel() / max(t2 - t0, 1e-9)
             if i % cfg.log_every == 0:
                 logger.scalars(
@@ -210,6 +225,8 @@ def train(cfg: DictConfig) -> dict:
         bar.close()
         _torch_threads(cfg, collecting=False)
         collector.shutdown()
+    if writer is not None:
+        writer.close()
     elapsed = time.perf_counter() - start_time
 
     results = evaluate_run(cfg, agent.policy, env, episodes=cfg.eval_episodes)
@@ -236,6 +253,25 @@ def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = 
     return trained_vs_random(env, policy, episodes, cfg.task.name)
 
 
+def load_policy(checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False):
+    """A checkpoint's policy and an env for it (its task, synergy and frozen obs normalization).
+
+    Returns ``(env, policy, payload)``; ``object`` defaults to the one it was trained on and
+    ``batched=True`` builds the config's batch of hands.
+    """
+    payload = load_checkpoint(checkpoint)
+    cfg = OmegaConf.create(payload["meta"]["config"])
+    cfg.seed = seed
+    env = env_from_cfg(cfg, object=object or cfg.object.name, seed=seed, batched=batched)
+    check_compatible(payload["meta"], layout(env, cfg.task.name))
+    agent = make_agent(cfg, env, *policy_keys(cfg))
+    load_policy_into(payload, agent, env, with_optimizers=False)
+    norm = obs_norm_of(env)
+    if norm is not None:
+        norm.freeze()
+    return env, agent.policy, payload
+
+
 def evaluate_checkpoint(
     checkpoint: str | Path, *, object: str | None = None, episodes: int = 100, seed: int = 0, out: str | Path | None = None
 ) -> dict:
@@ -244,18 +280,10 @@ def evaluate_checkpoint(
     Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
     ``results[object]``; evaluations of other objects in that file are kept.
     """
-    payload = load_checkpoint(checkpoint)
+    env, policy, payload = load_policy(checkpoint, object=object, seed=seed, batched=False)
     cfg = OmegaConf.create(payload["meta"]["config"])
-    cfg.seed = seed
     object = object or cfg.object.name
-    env = env_from_cfg(cfg, object=object, seed=seed, batched=False)
-    check_compatible(payload["meta"], layout(env, cfg.task.name))
-    agent = make_agent(cfg, env, keys.STATE)
-    load_policy_into(payload, agent, env, with_optimizers=False)
-    norm = obs_norm_of(env)
-    if norm is not None:
-        norm.freeze()
-    results = trained_vs_random(env, agent.policy, episodes, cfg.task.name)
+    results = trained_vs_random(env, policy, episodes, cfg.task.name)
     path = Path(out) if out else Path(checkpoint).resolve().parent.parent / "eval.json"
     write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"])
     print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")

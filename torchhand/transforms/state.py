@@ -72,3 +72,18 @@ class StateConcat(CatTensors):
                 f"{sorted(map(str, observation_spec.keys(True, True)))}"
             )
         return super().transform_observation_spec(observation_spec)
+
+
+def state_layout_of(env) -> list[tuple[str, int]]:
+    """``[(key, width), ...]`` of the ``state`` that ``env``'s :class:`StateConcat` builds.
+
+    Examples:
+        >>> from torchhand import make_env
+        >>> state_layout_of(make_env("lift", "cube"))[:2]
+        [('touch', 92), ('touch_prev', 92)]
+    """
+    concat = next((t for t in env.transform if isinstance(t, StateConcat)), None)
+    if concat is None:
+        raise ValueError("this env has no StateConcat transform: build it with torchhand.make_env or append StateConcat()")
+    spec = env.observation_spec
+    return [(str(k), int(spec[k].shape[-1])) for k in concat.in_keys]

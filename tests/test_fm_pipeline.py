@@ -1,0 +1,258 @@
+"""The forward-model pipeline: datasets, training, the encoding transform, fm=on, the shipped model."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torchrl.envs.utils import check_env_specs
+
+from conftest import ALL_OBJECTS, ALL_TASKS
+from torchhand import keys, make_env
+from torchhand.data import FIELDS, TransitionWriter, chunk_dirs, collect_from_cfg, load_transitions, read_meta
+from torchhand.models.forward_model import encoder_of, load_forward_model, make_forward_model
+from torchhand.testing import RecordingEnv
+from torchhand.training.forward_model import split_indices, train_forward_model
+from torchhand.transforms import DEFAULT_FM, AppliedAction, ForwardModelEncoding
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def compose_cfg(root: str, name: str, *overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf" / root), version_base="1.3"):
+        return compose(name, overrides=list(overrides))
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("data") / "explore"
+    cfg = compose_cfg("collection", "collect", f"out={out}", "frames=800", "num_envs=8", "chunk_size=512", "progress=false")
+    summary = collect_from_cfg(cfg)
+    assert summary["transitions"] == 2400
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained_fm(dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("fm")
+    cfg = compose_cfg(
+        "train_fm", "train_fm", f"dataset={dataset}", f"out_dir={out}", "latent_dim=8", "batch_size=64",
+        "max_epochs=8", "progress=false", "encoder_hidden=[64]", "decoder_hidden=[64]",
+    )
+    return train_forward_model(cfg), out
+
+
+def test_applied_action_is_what_the_base_env_received():
+    env = RecordingEnv()
+    from torchrl.envs import TransformedEnv
+
+    from torchhand.transforms import DeltaActionClip, SynergyProjection
+
+    env = TransformedEnv(env, AppliedAction())
+    env.append_transform(SynergyProjection("adhoc"))
+    env.append_transform(DeltaActionClip(0.1))
+    td = env.rollout(5)
+    received = torch.stack(env.base_env.received)
+    torch.testing.assert_close(td["next", keys.APPLIED_ACTION], received)
+    assert td[keys.APPLIED_ACTION].shape == (5, 20)
+
+
+def test_dataset_rows_metadata_and_loading(dataset):
+    meta = read_meta(dataset)
+    assert meta["layout"][0] == ["touch", 92] and meta["state_dim"] == 245
+    assert meta["transitions_per_object"] == {"cube": 800, "egg": 800, "pen": 800}
+    assert meta["num_transitions"] == 2400 and meta["info"]["touch"] == "continuous"
+    rows, loaded_meta = load_transitions(dataset)
+    assert rows.shape == (2400,) and set(rows.keys()) == set(FIELDS)
+    assert rows[keys.ACTION].shape == (2400, 20) and rows[keys.POLICY_ACTION].shape == (2400, 7)
+    assert rows[keys.ACTION].abs().max() <= 1.0
+    # s_t's touch block is the touch that the previous row saw next (same env, consecutive steps).
+    assert (rows[keys.NEXT_TOUCH] > 0).any() and rows[keys.DONE].any()
+    assert set(rows[keys.OBJECT_ID].tolist()) == {0, 1, 2}
+    steps = rows[keys.STEP_COUNT].long()
+    assert steps.min() >= 0 and steps.max() <= 100
+    assert loaded_meta["num_transitions"] == 2400
+    # two datasets of one layout load together
+    both, _ = load_transitions([dataset, dataset], max_transitions=3000)
+    assert both.shape == (3000,)
+
+
+def test_missing_dataset_is_a_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no transition dataset at .*recipes.collect"):
+        load_transitions(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="no meta.json"):
+        load_transitions(tmp_path / "empty")
+
+
+def test_writer_refuses_another_layout_and_appends_to_its_own(tmp_path):
+    rows = TensorDict({k: torch.zeros(5, *([3] if d.is_floating_point else []), dtype=d) for k, d in FIELDS.items()}, batch_size=[5])
+    with TransitionWriter(tmp_path, [("touch", 3)], tasks=["explore"], chunk_size=4) as w:
+        w.add(rows)
+    with TransitionWriter(tmp_path, [("touch", 3)], tasks=["lift"], chunk_size=4) as w:
+        assert w.meta["num_transitions"] == 5 and w.task_id("lift") == 1
+        w.add(rows)
+    assert load_transitions(tmp_path)[0].shape == (10,)
+    with pytest.raises(ValueError, match="state layout"):
+        TransitionWriter(tmp_path, [("touch", 4)], tasks=["explore"])
+
+
+def test_collect_killed_mid_way_keeps_every_completed_chunk(tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "recipes.collect", f"out={out}", "objects=[cube]", "frames=1000000",
+           "num_envs=8", "frames_per_batch=256", "chunk_size=256", "progress=false"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while len(chunk_dirs(out)) < 3 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read()[-2000:]
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    rows, meta = load_transitions(out)
+    n = len(chunk_dirs(out))
+    assert n >= 3 and rows.shape[0] == 256 * n  # every complete chunk, whole
+    assert torch.isfinite(rows[keys.STATE]).all()
+    # the killed dataset continues where it stopped
+    layout = [tuple(x) for x in meta["layout"]]
+    with TransitionWriter(out, layout, tasks=["explore"], chunk_size=256) as w:
+        w.add(rows[:10])
+    assert load_transitions(out)[0].shape[0] == 256 * n + 10
+
+
+def test_split_sizes_follow_the_thesis():
+    s = split_indices(1000, test_fraction=0.2, val_fraction=0.3, seed=0)
+    assert [len(s[k]) for k in ("test", "val", "train")] == [200, 240, 560]
+    assert len(torch.cat(list(s.values())).unique()) == 1000
+    with pytest.raises(ValueError, match="test_fraction"):
+        split_indices(10, test_fraction=1.0, val_fraction=0.3, seed=0)
+
+
+def test_train_fm_learns_and_writes_metrics(trained_fm):
+    result, out = trained_fm
+    history = result["history"]
+    assert min(h["val_loss"] for h in history) < history[0]["val_loss"]  # validation loss goes down
+    assert min(h["train_loss"] for h in history) < history[0]["train_loss"]
+    metrics = json.loads((out / "metrics.json").read_text())["metrics"]
+    for name in ("touch_error", "touch_error_active", "angle_deg", "position_mm", "contact_precision", "contact_recall"):
+        assert name in metrics
+    assert 0 <= metrics["angle_deg"] <= 180 and metrics["position_mm"] > 0
+    fm, meta = load_forward_model(out / "forward_model.pt")
+    assert meta["hparams"]["latent_dim"] == 8 and meta["layout"][0] == ["touch", 92]
+    assert meta["sizes"] == {"test": 480, "val": 576, "train": 1344}
+    assert list(out.glob("events.out.tfevents*"))
+
+
+def test_contact_loss_trains_through_the_same_recipe(dataset, tmp_path):
+    cfg = compose_cfg("train_fm", "train_fm", f"dataset={dataset}", f"out_dir={tmp_path}", "latent_dim=4", "loss=contact",
+                      "max_epochs=4", "progress=false", "encoder_hidden=[32]", "decoder_hidden=[32]")
+    result = train_forward_model(cfg)
+    assert result["history"][-1]["train_loss"] < result["history"][0]["train_loss"]
+    fm, meta = load_forward_model(tmp_path / "forward_model.pt")
+    assert meta["hparams"]["head"] == "contact" and keys.PRED_CONTACT in fm.out_keys
+
+
+def test_encoder_alone_matches_the_model():
+    fm = make_forward_model(245, 20, latent_dim=5, head="contact")
+    td = TensorDict({keys.STATE: torch.randn(4, 245), keys.ACTION: torch.rand(4, 20)}, batch_size=[4])
+    full = fm(td.clone())
+    alone = encoder_of(fm)(td.select(keys.STATE))
+    torch.testing.assert_close(alone[keys.LATENT], full[keys.LATENT])
+
+
+def test_encoding_transform_is_frozen_and_matches_the_encoder(trained_fm):
+    _, out = trained_fm
+    fm, _ = load_forward_model(out / "forward_model.pt")
+    env = make_env("lift", "egg", seed=0, fm=out / "forward_model.pt")
+    check_env_specs(env)
+    td = env.rollout(4)
+    encoding = next(t for t in env.transform if isinstance(t, ForwardModelEncoding))
+    assert not any(p.requires_grad for p in encoding.parameters())
+    env.train()
+    assert not encoding.encoder.training
+    expected = encoder_of(fm)(TensorDict({keys.STATE: td["next", keys.STATE]}, batch_size=[4]))[keys.LATENT]
+    torch.testing.assert_close(td["next", keys.LATENT], expected)
+    assert td["next", keys.LATENT].shape == (4, 8) and not td["next", keys.LATENT].requires_grad
+
+
+def test_layout_mismatch_names_what_differs():
+    fm = make_forward_model(98, 20, latent_dim=3)
+    env = make_env("lift", "cube")
+    with pytest.raises(ValueError, match=r"'object_pose': the model was trained on 6 entries, this env has 7"):
+        env.append_transform(ForwardModelEncoding(fm, layout=[("touch", 92), ("object_pose", 6)]))
+    env = make_env("lift", "cube")
+    with pytest.raises(ValueError, match=r"'goal_quat' \[4\]: not observed"):
+        env.append_transform(ForwardModelEncoding(make_forward_model(96, 20, latent_dim=3), layout=[("touch", 92), ("goal_quat", 4)]))
+    with pytest.raises(ValueError, match="98-D state but layout"):
+        ForwardModelEncoding(fm, layout=[("touch", 92)])
+    with pytest.raises(FileNotFoundError, match="no forward-model checkpoint at .*recipes.train_fm"):
+        ForwardModelEncoding("/no/such/forward_model.pt")
+
+
+def test_touch_mode_mismatch_is_refused(trained_fm):
+    _, out = trained_fm
+    with pytest.raises(ValueError, match="touch='continuous'.*touch='boolean'"):
+        make_env("lift", "cube", fm=out / "forward_model.pt", touch="boolean")
+
+
+def test_a_controller_checkpoint_is_not_a_forward_model(tmp_path):
+    from torchhand.training import save_checkpoint
+
+    save_checkpoint(tmp_path / "ctrl.pt", {"meta": {"algo": "ppo"}, "modules": {}})
+    with pytest.raises(ValueError, match="not a forward-model checkpoint"):
+        load_forward_model(tmp_path / "ctrl.pt")
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+@pytest.mark.parametrize("object", ALL_OBJECTS)
+def test_default_model_composes_with_every_task_and_object(task, object):
+    assert DEFAULT_FM.is_file(), "the default forward model must ship inside the package"
+    env = make_env(task, object, seed=0, fm="default", num_envs=2)
+    check_env_specs(env)
+    spec = env.observation_spec[keys.LATENT]
+    _, meta = load_forward_model(DEFAULT_FM)
+    assert spec.shape[-1] == meta["hparams"]["latent_dim"] + (4 if task == "rotate" else 0)
+
+
+def test_default_model_provenance_ships_beside_it():
+    text = (DEFAULT_FM.parent / "PROVENANCE.md").read_text()
+    _, meta = load_forward_model(DEFAULT_FM)
+    assert "recipes.collect" in text and "recipes.train_fm" in text
+    for name in ("angle_deg", "position_mm", "touch_error"):
+        assert name in meta["metrics"]
+    assert sum(meta["objects"].values()) >= 300_000 and set(meta["objects"]) == {"cube", "egg", "pen"}
+
+
+def test_fm_on_trains_with_the_default_model_and_critic_options(tmp_path):
+    for critic in ("state", "latent"):
+        run_dir = tmp_path / critic
+        cmd = [sys.executable, "-m", "recipes.train", "task=lift", "object=egg", "fm=on", f"fm.critic={critic}",
+               "debug=smoke", "total_frames=2048", f"hydra.run.dir={run_dir}", "collect=true"]
+        out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr[-3000:]
+        from torchhand.training import load_checkpoint
+
+        meta = load_checkpoint(run_dir / "checkpoints" / "last.pt")["meta"]
+        assert meta["obs_key"] == keys.LATENT and meta["fm"] == load_forward_model(DEFAULT_FM)[1]["id"]
+        cfg = OmegaConf.create(meta["config"])
+        assert cfg.fm.critic == critic
+        rows, _ = load_transitions(run_dir / "transitions")  # collect=true recorded the run's experience
+        assert rows.shape[0] == 2048
+
+
+def test_fm_sweep_writes_the_grid_summary(dataset, tmp_path):
+    cmd = [sys.executable, "-m", "recipes.train_fm", "-m", f"dataset={dataset}", "batch_size=64,128", "latent_dim=4",
+           "max_epochs=2", "encoder_hidden=[32]", "decoder_hidden=[32]", "progress=false", "torch_threads=1",
+           f"hydra.sweep.dir={tmp_path}"]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    table = (tmp_path / "fm_summary.md").read_text()
+    assert table.count("| thesis | ") == 2 and "| 64 | 4 |" in table and "| 128 | 4 |" in table
+    assert len(json.loads((tmp_path / "fm_summary.json").read_text())) == 2
