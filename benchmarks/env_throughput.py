@@ -89,6 +89,8 @@ def main() -> None:
     for task in sorted(TASKS):
         rows.append((f"make_env({task!r}) gym", time_torchrl(make_env(task, obj, backend="gym", seed=0, max_steps=100), steps)))
         rows.append((f"make_env({task!r}) native x{n}", time_torchrl(make_env(task, obj, num_envs=n, seed=0, max_steps=100), steps * 2)))
+    # the cost of the forward-model encoder the policy sees with fm=on
+    rows.append((f"make_env('lift', fm='default') native x{n}", time_torchrl(make_env("lift", obj, num_envs=n, seed=0, max_steps=100, fm="default"), steps * 2)))
     gym_rate, raw_rate = rows[0][1], rows[1][1]
     print(f"\nobject={obj}  random policy  torch threads=1  rollout threads={threads}\n")
     print(f"{'configuration':<46} {'steps/s':>8} {'vs raw gym':>11} {'vs raw rollout':>15}")
@@ -98,6 +100,8 @@ def main() -> None:
     by_name = dict(rows)
     native, gym = by_name[f"make_base_env native x{n}"], by_name["make_base_env gym"]
     print(f"\nnative / gym base env: {native / gym:.2f}x   native / raw rollout: {native / raw_rate:.0%}")
+    fm_ratio = by_name[f"make_env('lift', fm='default') native x{n}"] / by_name[f"make_env('lift') native x{n}"]
+    print(f"lift with the forward-model encoder / without: {fm_ratio:.2f}x")
     result = {
         "benchmark": "env_throughput",
         "object": obj,
@@ -108,6 +112,7 @@ def main() -> None:
         "rows": [{"configuration": k, "steps_per_s": round(v, 1), "ratio_to_raw_gym": round(v / gym_rate, 3), "ratio_to_raw_rollout": round(v / raw_rate, 3)} for k, v in rows],
         "native_over_gym_base": round(native / gym, 3),
         "native_over_raw_rollout": round(native / raw_rate, 3),
+        "fm_encoding_over_plain_lift": round(fm_ratio, 3),
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -33,6 +33,17 @@ def test_every_combination_composes_and_builds_its_env(task, object, synergy, al
     assert env.base_env is not None and env.hand.object == object
 
 
+@pytest.mark.parametrize("object", ALL_OBJECTS)
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_fm_on_builds_every_task_and_object(task, object):
+    from torchrl.envs.utils import check_env_specs
+
+    cfg = make_cfg(f"task={task}", f"object={object}", "fm=on", "env.num_envs=2")
+    env = env_from_cfg(cfg, seed=0)
+    check_env_specs(env)
+    assert env.observation_spec[keys.LATENT].shape[-1] == 40 + (4 if task == "rotate" else 0)
+
+
 def _target_nodes(node, path=""):
     if isinstance(node, dict):
         if "_target_" in node:

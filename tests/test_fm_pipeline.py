@@ -20,7 +20,7 @@ from torchhand import keys, make_env
 from torchhand.data import FIELDS, TransitionWriter, chunk_dirs, collect_from_cfg, load_transitions, read_meta
 from torchhand.models.forward_model import encoder_of, load_forward_model, make_forward_model
 from torchhand.testing import RecordingEnv
-from torchhand.training.forward_model import split_indices, train_forward_model
+from torchhand.training.forward_model import evaluate_forward_model, split_indices, train_forward_model
 from torchhand.transforms import DEFAULT_FM, AppliedAction, ForwardModelEncoding
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -150,6 +150,14 @@ def test_train_fm_learns_and_writes_metrics(trained_fm):
     assert list(out.glob("events.out.tfevents*"))
 
 
+def test_saved_model_reproduces_its_test_metrics(trained_fm, dataset):
+    result, out = trained_fm
+    again = evaluate_forward_model(out / "forward_model.pt", dataset)
+    for name, value in result["metrics"].items():
+        assert again[name] == pytest.approx(value, rel=1e-5, nan_ok=True), name
+    assert evaluate_forward_model(out / "forward_model.pt", dataset, split="all")["touch_error"] > 0
+
+
 def test_contact_loss_trains_through_the_same_recipe(dataset, tmp_path):
     cfg = compose_cfg("train_fm", "train_fm", f"dataset={dataset}", f"out_dir={tmp_path}", "latent_dim=4", "loss=contact",
                       "max_epochs=4", "progress=false", "encoder_hidden=[32]", "decoder_hidden=[32]")
@@ -245,6 +253,13 @@ def test_fm_on_trains_with_the_default_model_and_critic_options(tmp_path):
         assert cfg.fm.critic == critic
         rows, _ = load_transitions(run_dir / "transitions")  # collect=true recorded the run's experience
         assert rows.shape[0] == 2048
+    # a trained checkpoint as the collecting policy (its own task, synergy, fm and obs norm)
+    out = tmp_path / "from_checkpoint"
+    cfg = compose_cfg("collection", "collect", f"out={out}", f"policy={tmp_path / 'latent' / 'checkpoints' / 'last.pt'}",
+                      "objects=[pen]", "frames=100", "progress=false")
+    collect_from_cfg(cfg)
+    rows, meta = load_transitions(out)
+    assert rows.shape[0] == 100 and meta["tasks"] == ["lift"] and set(rows[keys.OBJECT_ID].tolist()) == {2}
 
 
 def test_fm_sweep_writes_the_grid_summary(dataset, tmp_path):

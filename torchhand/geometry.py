@@ -6,6 +6,8 @@ rotation library for them would add a dependency and a conversion at every call.
 
 from __future__ import annotations
 
+import math  # noqa: F401  (the docstring examples use it)
+
 import numpy as np
 import torch
 

@@ -141,11 +141,13 @@ def forward_model_metrics(
     - ``contact_precision``, ``contact_recall``: contact predicted where ``touch_hat >
       contact_threshold``, over every sensor of every sample (NaN when undefined).
 
+    (a)-(d) come with ``<name>_std``, the spread over samples (Table 4.6 prints mean ± std).
+
     Examples:
         >>> pose = torch.tensor([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]])
         >>> turned = torch.tensor([[0.0, 0.003, 0.004, 0.0, 0.0, 0.0, 1.0]])  # 180 degrees, 5 mm
         >>> m = forward_model_metrics(torch.tensor([[0.0, 0.5]]), torch.tensor([[0.3, 0.5]]), turned, pose)
-        >>> {k: round(v, 3) for k, v in m.items()}
+        >>> {k: round(v, 3) for k, v in m.items() if not k.endswith("_std")}
         {'touch_error': 0.3, 'touch_error_active': 0.3, 'angle_deg': 180.0, 'position_mm': 5.0, 'contact_precision': 1.0, 'contact_recall': 0.5}
     """
     diff = pred_touch - touch
@@ -156,11 +158,18 @@ def forward_model_metrics(
     cos_half = (q_hat * pose[..., 3:]).sum(-1).abs().clamp(max=1.0)
     predicted = pred_touch > contact_threshold
     tp = (predicted & active).sum().item()
-    return {
-        "touch_error": torch.linalg.vector_norm(diff, dim=-1).mean().item(),
-        "touch_error_active": active_err[any_active].mean().item() if any_active.any() else float("nan"),
-        "angle_deg": torch.rad2deg(2 * torch.acos(cos_half)).mean().item(),
-        "position_mm": (1000 * torch.linalg.vector_norm(pred_pose[..., :3] - pose[..., :3], dim=-1)).mean().item(),
-        "contact_precision": tp / n if (n := predicted.sum().item()) else float("nan"),
-        "contact_recall": tp / n if (n := active.sum().item()) else float("nan"),
+    per_sample = {
+        "touch_error": torch.linalg.vector_norm(diff, dim=-1),
+        "touch_error_active": active_err[any_active],
+        "angle_deg": torch.rad2deg(2 * torch.acos(cos_half)),
+        "position_mm": 1000 * torch.linalg.vector_norm(pred_pose[..., :3] - pose[..., :3], dim=-1),
     }
+    out = {}
+    for name, values in per_sample.items():
+        out[name] = values.mean().item() if values.numel() else float("nan")
+        out[f"{name}_std"] = values.std().item() if values.numel() > 1 else float("nan")
+    out["contact_precision"] = tp / n if (n := predicted.sum().item()) else float("nan")
+    out["contact_recall"] = tp / n if (n := active.sum().item()) else float("nan")
+    # the order of Table 4.6, then the spreads
+    order = [*per_sample, "contact_precision", "contact_recall"]
+    return {k: out[k] for k in order} | {f"{k}_std": out[f"{k}_std"] for k in per_sample}

@@ -26,9 +26,10 @@ from tqdm import tqdm
 from torchhand import keys
 from torchhand.atomic import write_json_atomic, write_text_atomic
 from torchhand.data import load_transitions
-from torchhand.models.forward_model import make_forward_model, save_forward_model, set_normalization
+from torchhand.models.forward_model import load_forward_model, make_forward_model, save_forward_model, set_normalization
 from torchhand.objectives import ForwardModelLoss, forward_model_metrics
 from torchhand.training.logging import RunLogger
+from torchhand.training.summarize import markdown_table
 
 STATE_SCALE_FLOOR = 1e-2  # as the controller's obs norm: rarely active sensors must not blow up
 POS_SCALE_FLOOR = 1e-3
@@ -53,6 +54,17 @@ def split_indices(n: int, *, test_fraction: float, val_fraction: float, seed: in
     if n - n_test - n_val < 1 or n_val < 1 or n_test < 1:
         raise ValueError(f"{n} transitions are too few to split into test, validation and training sets")
     return {"test": perm[:n_test], "val": perm[n_test : n_test + n_val], "train": perm[n_test + n_val :]}
+
+
+def subset(rows: TensorDict, max_transitions: int | None, seed: int) -> TensorDict:
+    """``max_transitions`` rows drawn at random (seeded), in dataset order; all rows for ``None``.
+
+    A random subset, not the first rows: those would all be the first object's.
+    """
+    if not max_transitions or max_transitions >= rows.shape[0]:
+        return rows
+    keep = torch.randperm(rows.shape[0], generator=torch.Generator().manual_seed(int(seed) + 1))[: int(max_transitions)]
+    return rows[keep.sort().values]
 
 
 def _evaluate(loss_module: ForwardModelLoss, data: TensorDict) -> dict[str, float]:
@@ -91,11 +103,7 @@ def train_forward_model(cfg: DictConfig) -> dict:
     torch.set_num_threads(int(cfg.get("torch_threads") or os.cpu_count() or 1))
     datasets = [cfg.dataset] if isinstance(cfg.dataset, str) else list(cfg.dataset)
     rows, data_meta = load_transitions(datasets)
-    rows = rows.select(keys.STATE, keys.ACTION, keys.NEXT_TOUCH, keys.NEXT_POSE)
-    if cfg.get("max_transitions") and cfg.max_transitions < rows.shape[0]:
-        # A seeded random subset, not the first rows: those would be one object's.
-        keep = torch.randperm(rows.shape[0], generator=torch.Generator().manual_seed(int(cfg.seed) + 1))[: int(cfg.max_transitions)]
-        rows = rows[keep.sort().values]
+    rows = subset(rows.select(keys.STATE, keys.ACTION, keys.NEXT_TOUCH, keys.NEXT_POSE), cfg.get("max_transitions"), cfg.seed)
     split = split_indices(rows.shape[0], test_fraction=cfg.test_fraction, val_fraction=cfg.val_fraction, seed=cfg.seed)
     train, val, test = rows[split["train"]], rows[split["val"]], rows[split["test"]]
 
@@ -206,20 +214,48 @@ def train_forward_model(cfg: DictConfig) -> dict:
     return result
 
 
+def evaluate_forward_model(checkpoint: str | Path, dataset: str | Path | list, *, split: str = "test") -> dict[str, float]:
+    """Table 4.6's metrics of a saved forward model on a dataset.
+
+    ``split="test"`` rebuilds the held-out test set the model was trained with (same dataset, the
+    seed and fractions recorded in the checkpoint); ``split="all"`` uses every row (another dataset,
+    e.g. transitions of a trained controller).
+    """
+    fm, meta = load_forward_model(checkpoint)
+    rows, data_meta = load_transitions([dataset] if isinstance(dataset, (str, Path)) else list(dataset))
+    if [list(x) for x in data_meta["layout"]] != [list(x) for x in meta["layout"]]:
+        raise ValueError(f"{dataset} has state layout {data_meta['layout']}, the model was trained on {meta['layout']}")
+    if split == "test":
+        cfg = OmegaConf.create(meta["config"])
+        rows = subset(rows, cfg.get("max_transitions"), cfg.seed)
+        if rows.shape[0] != sum(meta["sizes"].values()):
+            raise ValueError(
+                f"split='test' needs the dataset the model was trained on ({sum(meta['sizes'].values())} rows); "
+                f"{dataset} has {rows.shape[0]}: pass split='all' for another dataset"
+            )
+        rows = rows[split_indices(rows.shape[0], test_fraction=cfg.test_fraction, val_fraction=cfg.val_fraction, seed=cfg.seed)["test"]]
+    elif split != "all":
+        raise ValueError(f"split={split!r}: choose 'test' or 'all'")
+    fm.eval()
+    preds = predict(fm, rows)
+    return forward_model_metrics(preds[keys.PRED_TOUCH], rows[keys.NEXT_TOUCH], preds[keys.PRED_POSE], rows[keys.NEXT_POSE])
+
+
 def format_metrics(results: list[dict]) -> str:
     """Table 4.6's layout (one row per model) as Markdown."""
-    lines = [
-        "| loss | batch size | latent d | (a) touch error | (b) active touch error | (c) angle (deg) | (d) position (mm) | contact precision | contact recall | epochs |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
+    def cell(m, name, digits):
+        std = m.get(f"{name}_std")
+        return f"{m[name]:.{digits}f}" + (f" ± {std:.{digits}f}" if std is not None else "")
+
+    header = ["loss", "batch size", "latent d", "(a) touch error", "(b) active touch error", "(c) angle (deg)",
+              "(d) position (mm)", "contact precision", "contact recall", "best epoch / epochs"]
+    rows = []
     for r in sorted(results, key=lambda r: (r["loss"], r["batch_size"], r["latent_dim"])):
         m = r["metrics"]
-        lines.append(
-            f"| {r['loss']} | {r['batch_size']} | {r['latent_dim']} | {m['touch_error']:.3f} | {m['touch_error_active']:.3f} | "
-            f"{m['angle_deg']:.2f} | {m['position_mm']:.2f} | {m['contact_precision']:.3f} | {m['contact_recall']:.3f} | "
-            f"{r['best_epoch']}/{r['epochs']} |"
-        )
-    return "\n".join(lines)
+        rows.append([r["loss"], r["batch_size"], r["latent_dim"], cell(m, "touch_error", 2), cell(m, "touch_error_active", 2),
+                     cell(m, "angle_deg", 1), cell(m, "position_mm", 1), f"{m['contact_precision']:.3f}",
+                     f"{m['contact_recall']:.3f}", f"{r['best_epoch']}/{r['epochs']}"])
+    return markdown_table(header, rows)
 
 
 def summarize_fm(sweep_dir: str | Path) -> list[dict]:

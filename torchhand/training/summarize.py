@@ -37,17 +37,32 @@ def collect(sweep_dir: str | Path) -> list[dict]:
     return rows
 
 
-def to_markdown(rows: list[dict]) -> str:
-    head = "| run | task | object | frames | trained metric | random metric | trained reward |"
-    lines = [head, "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(
-            f"| {r['overrides'] or r['run']} | {r['task']} | {r['object']} | {r['frames']} | "
-            f"{r.get('trained_metric_mean', float('nan')):.3g} ± {r.get('trained_metric_std', float('nan')):.3g} | "
-            f"{r.get('random_metric_mean', float('nan')):.3g} ± {r.get('random_metric_std', float('nan')):.3g} | "
-            f"{r.get('trained_reward_mean', float('nan')):.3g} |"
-        )
+def markdown_table(header: list[str], rows: list[list]) -> str:
+    """A Markdown table.
+
+    Examples:
+        >>> print(markdown_table(["a", "b"], [[1, "x"]]))
+        | a | b |
+        |---|---|
+        | 1 | x |
+    """
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+def to_markdown(rows: list[dict]) -> str:
+    nan = float("nan")
+    return markdown_table(
+        ["run", "task", "object", "frames", "trained metric", "random metric", "trained reward"],
+        [
+            [r["overrides"] or r["run"], r["task"], r["object"], r["frames"],
+             f"{r.get('trained_metric_mean', nan):.3g} ± {r.get('trained_metric_std', nan):.3g}",
+             f"{r.get('random_metric_mean', nan):.3g} ± {r.get('random_metric_std', nan):.3g}",
+             f"{r.get('trained_reward_mean', nan):.3g}"]
+            for r in rows
+        ],
+    )
 
 
 def summarize(sweep_dir: str | Path) -> list[dict]:
