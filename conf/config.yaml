@@ -29,6 +29,16 @@ collector:                          # where experience is collected (docs/scalin
   backend: process                  # process (this machine) or ray (a Ray cluster)
 torch_threads: null                 # for updates; null = every core (collection on native: 1)
 
+# recipes.experiment only (conf/experiment/*.yaml; docs/experiments.md)
+budget: paper                       # paper (the thesis's frame counts), short (a tenth), smoke (tests)
+seeds: 4                            # the thesis ran 4
+experiment_dir: experiments         # <experiment_dir>/<name>/<budget>/...
+only: null                          # a list of run names of the experiment to run (default: all)
+budgets:
+  paper: {fraction: 1.0, eval_episodes: 1000, fm_max_epochs: 300}
+  short: {fraction: 0.1, eval_episodes: 20, fm_max_epochs: 25}
+  smoke: {frames: 2048, eval_episodes: 1, fm_max_epochs: 2, overrides: [debug=smoke]}
+
 hydra:
   run:
     dir: outputs/${task.name}-${object.name}-${algo.name}/${now:%Y-%m-%d_%H-%M-%S}

@@ -22,7 +22,7 @@ from torchhand.training.agents import AGENTS, make_agent
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
-from torchhand.training.evaluate import format_table, trained_vs_random, write_eval
+from torchhand.training.evaluate import evaluate_policy, format_table, trained_vs_random, write_eval
 from torchhand.training.logging import RunLogger
 from torchhand.transforms import state_layout_of
 
@@ -273,9 +273,11 @@ def load_policy(checkpoint: str | Path, *, object: str | None = None, seed: int 
 
 
 def evaluate_checkpoint(
-    checkpoint: str | Path, *, object: str | None = None, episodes: int = 100, seed: int = 0, out: str | Path | None = None
+    checkpoint: str | Path, *, object: str | None = None, episodes: int = 100, seed: int = 0, out: str | Path | None = None,
+    random: bool = True,
 ) -> dict:
-    """Evaluate a checkpoint's policy (and a random one) on ``object`` (default: its own).
+    """Evaluate a checkpoint's policy (and, with ``random=True``, a random one) on ``object``
+    (default: its own).
 
     Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
     ``results[object]``; evaluations of other objects in that file are kept.
@@ -283,7 +285,8 @@ def evaluate_checkpoint(
     env, policy, payload = load_policy(checkpoint, object=object, seed=seed, batched=False)
     cfg = OmegaConf.create(payload["meta"]["config"])
     object = object or cfg.object.name
-    results = trained_vs_random(env, policy, episodes, cfg.task.name)
+    results = trained_vs_random(env, policy, episodes, cfg.task.name) if random else {
+        "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
     path = Path(out) if out else Path(checkpoint).resolve().parent.parent / "eval.json"
     write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"])
     print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")

@@ -1,0 +1,14 @@
+# @package _global_
+# Experiment 2 (Table 3.5; Tables 4.3, 4.4): the controller on the cube for every task.
+defaults:
+  - override /object: cube
+plan:
+  name: exp2_cube
+  kind: runs
+  description: "The controller (PPO, ad hoc synergies, relative control) on the cube for explore, rotate about z and x, and lift (thesis Tables 4.3, 4.4)."
+  runs:
+    explore: [task=explore]
+    rotate_z: [task=rotate, task.options.axis=z]
+    rotate_x: [task=rotate, task.options.axis=x]
+    lift: [task=lift]
+  eval_objects: []

@@ -1,0 +1,20 @@
+"""Run a thesis experiment end to end: ``python -m recipes.experiment experiment=exp2_cube budget=short seeds=2``.
+
+Thin on purpose: ``torchhand.experiments.run_experiment`` does the work. Running the same command
+again continues an interrupted experiment (finished runs are skipped, interrupted ones resumed).
+"""
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from torchhand.experiments import run_experiment
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def main(cfg: DictConfig) -> None:
+    run_experiment(cfg, overrides=list(HydraConfig.get().overrides.task))
+
+
+if __name__ == "__main__":
+    main()

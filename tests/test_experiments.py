@@ -1,0 +1,130 @@
+"""The thesis's experiments: every one composes and plans; smoke runs through the real entry point
+chain checkpoints and models, write reports and plots, and continue after an interruption."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from torchhand.experiments import plan_jobs
+from torchhand.training import load_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = str(ROOT / "conf")
+EXPERIMENTS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("exp*.yaml"))
+
+
+def compose_exp(*overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("config", overrides=["run_dir=/tmp/unused", *overrides])
+
+
+def experiment(tmp_path, *overrides, timeout=900):
+    cmd = [sys.executable, "-m", "recipes.experiment", "budget=smoke", "seeds=1", f"experiment_dir={tmp_path}",
+           f"hydra.run.dir={tmp_path}/.hydra", *overrides]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out
+
+
+def test_all_six_experiments_exist():
+    assert EXPERIMENTS == ["exp1_ppo_vs_sac", "exp2_cube", "exp3_curriculum", "exp4_forward_model",
+                           "exp5_fm_vs_controller", "exp6_synergies"]
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_every_experiment_composes_and_plans(name, tmp_path):
+    cfg = compose_exp(f"experiment={name}", "budget=smoke", "seeds=2", f"experiment_dir={tmp_path}")
+    assert cfg.plan.name == name
+    if cfg.plan.kind == "forward_model":
+        assert set(cfg.plan.grid) == {"batch_size", "latent_dim"}
+        return
+    jobs = plan_jobs(cfg, [f"experiment={name}"])
+    per_seed = len(cfg.plan.runs) * (len(cfg.plan.curriculum) if cfg.plan.kind == "curriculum" else 1)
+    assert len(jobs) == 2 * per_seed and {j.seed for j in jobs} == {0, 1}
+    assert all(j.frames == 2048 for j in jobs)
+    if cfg.plan.kind == "curriculum":
+        first, second = [j for j in jobs if j.run == "explore" and j.seed == 0][:2]
+        assert first.init_from is None and second.init_from == first.dir / "checkpoints" / "last.pt"
+        assert [j.label for j in jobs if j.run == "lift" and j.seed == 0] == ["Cube1", "Egg1", "Pen1", "Cube2", "Pen2", "Egg2", "Cube3"]
+
+
+def test_paper_and_short_budgets_follow_the_thesis(tmp_path):
+    paper = plan_jobs(compose_exp("experiment=exp2_cube", "seeds=1"), ["experiment=exp2_cube"])
+    assert {j.run: j.frames for j in paper} == {"explore": 1_500_000, "rotate_z": 800_000, "rotate_x": 800_000, "lift": 700_000}
+    short = plan_jobs(compose_exp("experiment=exp3_curriculum", "budget=short", "seeds=1"), ["experiment=exp3_curriculum"])
+    assert {j.frames for j in short} == {20_000}
+    with pytest.raises(ValueError, match="only=\\['walk'\\]"):
+        plan_jobs(compose_exp("experiment=exp2_cube", "only=[walk]"), [])
+
+
+def test_curriculum_forward_model_and_comparison_chain(tmp_path):
+    """exp3 (2 periods) -> exp4 (one grid point) -> exp5 (2 periods on exp4's model): smoke size."""
+    short = ["plan.curriculum=[cube,egg]", "only=[explore]"]
+    experiment(tmp_path, "experiment=exp3_curriculum", *short)
+    exp3 = tmp_path / "exp3_curriculum" / "smoke"
+    p0, p1 = exp3 / "explore" / "seed0" / "p0_cube", exp3 / "explore" / "seed0" / "p1_egg"
+    meta1 = load_checkpoint(p1 / "checkpoints" / "last.pt")["meta"]
+    assert f"init_from: {p0 / 'checkpoints' / 'last.pt'}" in meta1["config"]  # period 1 starts from period 0
+    assert meta1["object"] == "egg"
+    evals = json.loads((p1 / "eval.json").read_text())["results"]
+    assert set(evals) == {"cube", "egg", "pen"}  # every object
+    assert (p0 / "transitions" / "meta.json").is_file()  # explore data recorded on the way
+    assert "Cube1" in (exp3 / "report.md").read_text() and (exp3 / "report.csv").is_file()
+    assert list((exp3 / "plots").glob("*.png"))
+
+    experiment(tmp_path, "experiment=exp4_forward_model", "plan.grid.batch_size=[256]", "plan.grid.latent_dim=[40]")
+    exp4 = tmp_path / "exp4_forward_model" / "smoke"
+    assert (exp4 / "batch_size256_latent_dim40" / "forward_model.pt").is_file()
+    assert (exp4 / "fm_summary.md").is_file() and (exp4 / "plots" / "fm_loss.png").is_file()
+
+    experiment(tmp_path, "experiment=exp5_fm_vs_controller", *short)
+    exp5 = tmp_path / "exp5_fm_vs_controller" / "smoke"
+    meta = load_checkpoint(exp5 / "explore" / "seed0" / "p1_egg" / "checkpoints" / "last.pt")["meta"]
+    assert meta["obs_key"] == "latent" and meta["fm"] is not None
+    report = (exp5 / "report.md").read_text()
+    assert "Beside exp3_curriculum" in report and "average over periods (Table 4.10)" in report
+
+
+def test_continuing_a_finished_or_interrupted_experiment(tmp_path):
+    args = [sys.executable, "-m", "recipes.experiment", "experiment=exp2_cube", "budget=smoke", "seeds=1",
+            "only=[explore,lift]", f"experiment_dir={tmp_path}", f"hydra.run.dir={tmp_path}/.hydra"]
+    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    root = tmp_path / "exp2_cube" / "smoke"
+    first = root / "explore" / "seed0" / "eval.json"
+    deadline = time.time() + 600
+    while not first.is_file() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read()[-2000:]
+    os.kill(proc.pid, signal.SIGKILL)  # during the second run
+    proc.wait()
+    stamp = first.stat().st_mtime_ns
+    experiment(tmp_path, "experiment=exp2_cube", "only=[explore,lift]")
+    assert first.stat().st_mtime_ns == stamp  # the finished run was not redone
+    assert (root / "lift" / "seed0" / "eval.json").is_file() and (root / "report.md").is_file()
+
+
+def test_plot_recipe_on_a_run_directory(tmp_path):
+    run_dir = tmp_path / "run"
+    out = subprocess.run([sys.executable, "-m", "recipes.train", "debug=smoke", "total_frames=2048", f"hydra.run.dir={run_dir}"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    out = subprocess.run([sys.executable, "-m", "recipes.plot", str(run_dir)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert list((run_dir / "plots").glob("*.png"))
+    bad = subprocess.run([sys.executable, "-m", "recipes.plot", str(tmp_path / "nope")], cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode != 0 and "no directory" in bad.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_every_experiment_runs_at_smoke_budget(name, tmp_path_factory):
+    root = tmp_path_factory.getbasetemp() / "all_experiments"  # shared: exp4 reads exp3, exp5 reads exp4
+    experiment(root, f"experiment={name}", timeout=3600)
+    assert (root / name / "smoke" / ("fm_summary.md" if name.startswith("exp4") else "report.md")).is_file()
