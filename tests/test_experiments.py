@@ -110,6 +110,13 @@ def test_continuing_a_finished_or_interrupted_experiment(tmp_path):
     assert (root / "lift" / "seed0" / "eval.json").is_file() and (root / "report.md").is_file()
 
 
+@pytest.mark.parametrize("name, run", [("exp1_ppo_vs_sac", "stabilize_sac"), ("exp6_synergies", "human")])
+def test_runs_experiments_at_smoke_budget(name, run, tmp_path):
+    experiment(tmp_path, f"experiment={name}", f"only=[{run}]")
+    report = (tmp_path / name / "smoke" / "report.md").read_text()
+    assert f"| {run} |" in report and "cube trained" in report
+
+
 def test_plot_recipe_on_a_run_directory(tmp_path):
     run_dir = tmp_path / "run"
     out = subprocess.run([sys.executable, "-m", "recipes.train", "debug=smoke", "total_frames=2048", f"hydra.run.dir={run_dir}"],

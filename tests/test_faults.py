@@ -1,0 +1,70 @@
+"""Trust: kills at random moments corrupt nothing; the same seed gives the same evaluation; bad
+input on the command line gets an error naming the value and the fix."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from torchhand.data import chunk_dirs, load_transitions
+from torchhand.training import load_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def train_cmd(run_dir, *overrides):
+    return [sys.executable, "-m", "recipes.train", f"hydra.run.dir={run_dir}", *overrides]
+
+
+def run(cmd, timeout=600):
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out
+
+
+def test_sigkill_at_random_moments_leaves_everything_readable(tmp_path):
+    overrides = ["task=lift", "object=cube", "debug=smoke", "total_frames=6144", "checkpoint_every=1024", "eval_episodes=1",
+                 "collect=true", "algo.frames_per_batch=512"]
+    last = tmp_path / "checkpoints" / "last.pt"
+
+    def resume():  # killed before the first checkpoint: start afresh
+        return ["resume=true"] if last.is_file() else []
+
+    rng = random.Random(0)
+    for _ in range(3):
+        proc = subprocess.Popen(train_cmd(tmp_path, *overrides, *resume()), cwd=ROOT,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(rng.uniform(4.0, 14.0))  # start-up takes a few seconds: land anywhere in the run
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        for path in sorted((tmp_path / "checkpoints").glob("*.pt")):
+            load_checkpoint(path)  # every checkpoint on disk is whole (a leftover .tmp is never read)
+        if chunk_dirs(tmp_path / "transitions"):
+            load_transitions(tmp_path / "transitions")  # every completed chunk loads
+        if (tmp_path / "eval.json").is_file():
+            break
+    run(train_cmd(tmp_path, *overrides, *resume()))
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 6144
+    assert json.loads((tmp_path / "eval.json").read_text())["frames"] == 6144
+
+
+def test_same_seed_same_config_same_first_evaluation(tmp_path):
+    results = []
+    for name in ("a", "b"):
+        run(train_cmd(tmp_path / name, "task=explore", "object=egg", "debug=smoke", "total_frames=1024", "seed=3", "eval_episodes=2"))
+        results.append(json.loads((tmp_path / name / "eval.json").read_text())["results"])
+    assert results[0] == results[1]
+
+
+def test_unknown_names_on_the_command_line(tmp_path):
+    for override, expected in [("task=reach", "task/reach"), ("object=ball", "object/ball"), ("synergy=pca", "synergy/pca")]:
+        out = subprocess.run(train_cmd(tmp_path, override), cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert out.returncode != 0
+        assert expected in out.stderr and "Available options" in out.stderr, out.stderr[-1500:]
+    out = subprocess.run([sys.executable, "-m", "recipes.train_fm", f"dataset={tmp_path / 'none'}"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0 and "no transition dataset at" in out.stderr and "recipes.collect" in out.stderr
