@@ -1,4 +1,7 @@
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -19,3 +22,18 @@ ALL_TOUCH = sorted(TOUCH_MODES)
 def _few_threads():
     torch.set_num_threads(1)
     yield
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def train_cmd(run_dir, *overrides):
+    """``python -m recipes.train`` into ``run_dir`` with ``overrides``."""
+    return [sys.executable, "-m", "recipes.train", f"hydra.run.dir={run_dir}", *overrides]
+
+
+def run(cmd, timeout=600):
+    """Run ``cmd`` in the repository root; fail the test with its stderr unless it succeeds."""
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out

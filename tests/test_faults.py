@@ -10,20 +10,11 @@ import sys
 import time
 from pathlib import Path
 
+from conftest import run, train_cmd
 from torchhand.data import chunk_dirs, load_transitions
 from torchhand.training import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def train_cmd(run_dir, *overrides):
-    return [sys.executable, "-m", "recipes.train", f"hydra.run.dir={run_dir}", *overrides]
-
-
-def run(cmd, timeout=600):
-    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
-    assert out.returncode == 0, out.stderr[-3000:]
-    return out
 
 
 def test_sigkill_at_random_moments_leaves_everything_readable(tmp_path):

@@ -13,20 +13,11 @@ import pytest
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from conftest import run, train_cmd
 from torchhand.training import check_compatible, load_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 SCALARS = ["train/reward", "train/episode_reward", "perf/fps", "loss/objective", "reward/palm", "train/off_palm"]
-
-
-def train_cmd(run_dir, *overrides):
-    return [sys.executable, "-m", "recipes.train", f"hydra.run.dir={run_dir}", *overrides]
-
-
-def run(cmd, timeout=600):
-    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
-    assert out.returncode == 0, out.stderr[-3000:]
-    return out
 
 
 def numbers(obj):
