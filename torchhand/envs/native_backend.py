@@ -187,6 +187,12 @@ class NativeHandEnv(EnvBase):
         self.rng = np.random.default_rng(seed)
 
     # --- for tests and tools ------------------------------------------------------------------
+    def to_mjdata(self, index: int, data: mujoco.MjData) -> mujoco.MjData:
+        """Put the physics state of env ``index`` into ``data`` (e.g. for rendering), forward-computed."""
+        mujoco.mj_setState(self.hand.model, data, self.state[index], STATE_SPEC)
+        mujoco.mj_forward(self.hand.model, data)
+        return data
+
     def load_mjdata(self, index: int, data: mujoco.MjData, rest_ctrl: np.ndarray | None = None) -> None:
         """Put env ``index`` in the physics state of ``data`` (for example a gymnasium-robotics env's)."""
         mujoco.mj_getState(self.hand.model, data, self.state[index], STATE_SPEC)

@@ -1,0 +1,51 @@
+"""Videos: the renderer lights touch sites, and recipes.render writes an MP4 and a GIF offscreen."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from torchhand import make_env
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    from torchhand.render import HandRenderer
+
+    env = make_env("lift", "cube", seed=0)
+    env.reset()
+    try:
+        r = HandRenderer(env, width=160, height=120)
+    except RuntimeError as err:  # .ci/run installs libegl1 / libgl1-mesa-dri; elsewhere say what is missing
+        pytest.skip(str(err))
+    yield r
+    r.close()
+
+
+def test_touch_sites_light_up(renderer):
+    off = renderer.frame(torch.zeros(92))
+    on = renderer.frame(torch.ones(92))
+    assert off.shape == (120, 160, 3) and off.dtype == np.uint8
+    red = (on[..., 0].astype(int) - on[..., 1]) > 100
+    assert red.sum() > (off[..., 0].astype(int) - off[..., 1] > 100).sum() + 50  # lit sensors are red
+
+
+def test_render_recipe_writes_mp4_and_gif(tmp_path, renderer):
+    run_dir = tmp_path / "run"
+    subprocess.run([sys.executable, "-m", "recipes.train", "debug=smoke", "total_frames=1024", "eval_episodes=1",
+                    f"hydra.run.dir={run_dir}"], cwd=ROOT, check=True, capture_output=True, timeout=600)
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    out = subprocess.run([sys.executable, "-m", "recipes.render", f"checkpoint={run_dir / 'checkpoints' / 'last.pt'}",
+                          "object=egg", "episodes=2", "max_steps=8", "width=160", "height=120"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    mp4, gif = run_dir / "videos" / "lift_egg.mp4", run_dir / "videos" / "lift_egg.gif"
+    assert mp4.stat().st_size > 1000 and mp4.read_bytes()[4:8] == b"ftyp"
+    assert gif.read_bytes()[:6] == b"GIF89a"
+    assert "18 frames, 2 episodes" in out.stdout  # reset frame + 8 steps, twice
