@@ -10,7 +10,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+import torch
+
 from conftest import run, train_cmd
+from torchhand import keys, make_env
 from torchhand.data import chunk_dirs, load_transitions
 from torchhand.training import load_checkpoint
 
@@ -59,3 +63,52 @@ def test_unknown_names_on_the_command_line(tmp_path):
     out = subprocess.run([sys.executable, "-m", "recipes.train_fm", f"dataset={tmp_path / 'none'}"], cwd=ROOT,
                          capture_output=True, text=True, timeout=300)
     assert out.returncode != 0 and "no transition dataset at" in out.stderr and "recipes.collect" in out.stderr
+
+
+def _corrupt(env, backend):
+    base = env.base_env
+    if backend == "native":
+        base.state[1, base._qvel] = float("nan")
+    else:
+        base._env.unwrapped.data.qvel[:] = float("nan")
+
+
+@pytest.mark.parametrize("backend", ["native", "gym"])
+def test_an_unstable_step_restarts_that_hand_and_says_so(backend):
+    env = make_env("lift", "cube", seed=0, backend=backend, **({"num_envs": 3} if backend == "native" else {}))
+    td = env.reset()
+    _corrupt(env, backend)
+    td["action"] = env.action_spec.zero()
+    out = env.step(td)["next"]
+    hit = torch.tensor([False, True, False]) if backend == "native" else torch.tensor([True])
+    assert torch.equal(out[keys.SIM_RESET].reshape(-1), hit)
+    assert torch.equal(out[keys.TRUNCATED].reshape(-1), hit) and torch.equal(out[keys.DONE].reshape(-1), hit)
+    assert not out[keys.TERMINATED].any()  # not the policy's failure
+    assert torch.isfinite(out[keys.STATE]).all()  # the restarted hand observes a fresh start
+
+
+def test_training_goes_on_through_instability_and_logs_it(tmp_path, monkeypatch):
+    from hydra import compose, initialize_config_dir
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from torchhand.envs.native_backend import NativeHandEnv
+    from torchhand.training import train
+
+    original, calls = NativeHandEnv._simulate, {"n": 0}
+
+    def unstable_now_and_then(self, states, ctrl, nstep):
+        states = states.copy()
+        if nstep == 20:
+            calls["n"] += 1
+            if calls["n"] % 10 == 0:  # every tenth env step, one hand blows up
+                states[0, self._qvel] = float("inf")
+        return original(self, states, ctrl, nstep)
+
+    monkeypatch.setattr(NativeHandEnv, "_simulate", unstable_now_and_then)
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["debug=smoke", "total_frames=2048", "eval_episodes=1", f"run_dir={tmp_path}"])
+    final = train(cfg)
+    assert final["frames"] == 2048 and final["perf/sim_resets"] >= 5
+    acc = EventAccumulator(str(tmp_path))
+    acc.Reload()
+    assert acc.Scalars("perf/sim_resets")[-1].value == final["perf/sim_resets"]

@@ -12,6 +12,7 @@ JOINT_POS = "joint_pos"  # [24] hand joint angles (rad)
 JOINT_VEL = "joint_vel"  # [24] hand joint velocities (rad/s)
 ACTUATOR_POS = "actuator_pos"  # [20] angles of the actuated joints in action units ([-1, 1] = ctrl range)
 REST_CTRL = "rest_ctrl"  # [20] control the env applied while settling at reset, in action units
+SIM_RESET = "sim_reset"  # [1] bool: the physics went unstable (NaN/Inf) this step; the hand was restarted
 
 # Standard TorchRL entries.
 ACTION = "action"

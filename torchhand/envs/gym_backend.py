@@ -12,21 +12,23 @@ from __future__ import annotations
 import functools
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import torch
 from gymnasium import spaces
 from tensordict import TensorDictBase
-from torchrl.data import Composite, Unbounded
+from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase, GymWrapper, Transform
 
 from torchhand import keys
 from torchhand.envs.constants import OBJECTS, TOUCH_MODES
-from torchhand.envs.model import HandModel, import_gymnasium_robotics
+from torchhand.envs.model import MAX_SPEED, HandModel, import_gymnasium_robotics
 from torchhand.envs.reset import ResetOptions, reset_sim
 
 import_gymnasium_robotics()
 
-REST_CTRL_OBS = "rest_ctrl"  # extra entry of the gym observation dict
+REST_CTRL_OBS = "rest_ctrl"  # extra entries of the gym observation dict
+SIM_RESET_OBS = "sim_reset"
 
 
 def gym_id(object: str, touch: str) -> str:
@@ -51,6 +53,7 @@ class _ThesisReset:
         self._rest_units = np.zeros(self.hand.nu)
         obs_spaces = dict(self.observation_space.spaces)
         obs_spaces[REST_CTRL_OBS] = spaces.Box(-np.inf, np.inf, shape=(self.hand.nu,), dtype="float64")
+        obs_spaces[SIM_RESET_OBS] = spaces.Box(0.0, 1.0, shape=(1,), dtype="float64")
         self.observation_space = spaces.Dict(obs_spaces)
 
     def _reset_sim(self):
@@ -64,12 +67,25 @@ class _ThesisReset:
         # over; that differs at the solver's tolerance (~1e-13 per step), which chaotic contact grows
         # to ~1e-4 within 100 steps. With this the two backends are bit-identical.
         self.data.qacc_warmstart[:] = 0.0
+        started_at = self.data.time
         super()._mujoco_step(action)
+        # As the native backend: an unstable step (NaN/Inf, runaway speed, or MuJoCo's own reset of
+        # the data on a bad state, which sets its clock back) restarts the hand, reported as sim_reset.
+        state = np.concatenate([self.data.qpos, self.data.qvel, self.data.qacc, self.data.sensordata])
+        self._sim_reset = bool(
+            not np.isfinite(state).all() or np.abs(self.data.qvel).max() > MAX_SPEED
+            or self.data.time < started_at + 0.5 * self.n_substeps * self.model.opt.timestep
+        )
+        if self._sim_reset:
+            self._reset_sim()
+            mujoco.mj_forward(self.model, self.data)
 
     def _get_obs(self):
         obs = super()._get_obs()
         rest = self._rest_units if self._rest_units is not None else np.zeros(self.model.nu)
         obs[REST_CTRL_OBS] = rest.copy()
+        obs[SIM_RESET_OBS] = np.array([float(getattr(self, "_sim_reset", False))])
+        self._sim_reset = False
         return obs
 
 
@@ -92,10 +108,10 @@ class HandObservation(Transform):
     role in torchhand's tasks.
     """
 
-    RAW = ("observation", "achieved_goal", "desired_goal", REST_CTRL_OBS)
+    RAW = ("observation", "achieved_goal", "desired_goal", REST_CTRL_OBS, SIM_RESET_OBS)
 
     def __init__(self, hand: HandModel):
-        super().__init__(in_keys=["observation", REST_CTRL_OBS], out_keys=list(hand.observation_widths))
+        super().__init__(in_keys=["observation", REST_CTRL_OBS, SIM_RESET_OBS], out_keys=[*hand.observation_widths, keys.SIM_RESET])
         self.hand = hand
         self.register_buffer("_act_joint", torch.as_tensor(hand.actuator_joint))
         # float64, as the physics: both backends compute actuator_pos identically, then cast.
@@ -109,7 +125,13 @@ class HandObservation(Transform):
         jpos, jvel, ovel, opose, touch = obs.split(sizes, dim=-1)
         act_pos = (jpos[..., self._act_joint] - self._center) / self._half
         rest = next_tensordict.get(REST_CTRL_OBS)
+        sim_reset = next_tensordict.get(SIM_RESET_OBS) > 0.5
         next_tensordict = next_tensordict.exclude(*self.RAW)
+        next_tensordict.set(keys.SIM_RESET, sim_reset)
+        if sim_reset.any():  # the episode ends, truncated: the hand was restarted under it
+            for key in (keys.TRUNCATED, keys.DONE):
+                if key in next_tensordict.keys():
+                    next_tensordict.set(key, next_tensordict.get(key) | sim_reset)
         # gymnasium-robotics rewards reaching its goal marker, which plays no role here: the base
         # env's reward is zero and every reward comes from a task (torchhand.tasks).
         if keys.REWARD in next_tensordict.keys():
@@ -137,6 +159,7 @@ class HandObservation(Transform):
                 del observation_spec[key]
         for key, width in self.hand.observation_widths.items():
             observation_spec[key] = Unbounded(shape=(*shape, width), dtype=torch.float32, device=device)
+        observation_spec[keys.SIM_RESET] = Categorical(2, (*shape, 1), dtype=torch.bool, device=device)
         return observation_spec
 
 

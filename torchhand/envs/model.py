@@ -34,6 +34,9 @@ N_SUBSTEPS = 20
 N_SETTLE_STEPS = 10
 #: gymnasium-robotics retries a reset whose object centre ends below this height (m): it fell.
 RESET_MIN_HEIGHT = 0.04
+#: a joint speed (rad/s or m/s) no hand reaches unless the simulation has blown up: a step past it
+#: counts as unstable, as NaN/Inf does, and restarts the hand (keys.SIM_RESET)
+MAX_SPEED = 1e4
 
 
 @functools.cache

@@ -24,11 +24,22 @@ from torchrl.envs import EnvBase
 
 from torchhand import keys
 from torchhand.envs.constants import TOUCH_MODES
-from torchhand.envs.model import N_SETTLE_STEPS, N_SUBSTEPS, RESET_MIN_HEIGHT, hand_model
+from torchhand.envs.model import MAX_SPEED, N_SETTLE_STEPS, N_SUBSTEPS, RESET_MIN_HEIGHT, hand_model
 from torchhand.envs.reset import ResetOptions, sample_starts
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 MAX_RESET_TRIES = 100
+
+
+def unstable(states: np.ndarray, sensordata: np.ndarray, qvel: slice, *, started_at: np.ndarray, dt: float) -> np.ndarray:
+    """Per row: NaN/Inf in the physics state or the sensors, a runaway speed, or a step that MuJoCo
+    itself cut short: on NaN/Inf/huge accelerations it warns ("the simulation is unstable") and
+    resets the data, which sets its clock back to 0, so the step ends before ``started_at + dt``."""
+    finite = np.isfinite(states).all(-1) & np.isfinite(sensordata).all(-1)
+    with np.errstate(invalid="ignore"):
+        runaway = np.abs(states[:, qvel]).max(-1) > MAX_SPEED
+        cut_short = states[:, 0] < started_at + 0.5 * dt
+    return ~finite | runaway | cut_short
 
 
 class NativeHandEnv(EnvBase):
@@ -82,6 +93,7 @@ class NativeHandEnv(EnvBase):
         self.sensordata = np.zeros((num_envs, model.nsensordata))
         self.rest_ctrl = np.tile(hand.ctrl_center, (num_envs, 1))
         self.rng = np.random.default_rng()
+        self.sim_resets = 0  # hands restarted after an unstable step, since construction
         self._make_specs()
 
     # --- specs ----------------------------------------------------------------------------------
@@ -93,6 +105,7 @@ class NativeHandEnv(EnvBase):
         )
         self.action_spec = Bounded(-1.0, 1.0, shape=(*shape, h.nu), dtype=torch.float32, device=self.device)
         self.reward_spec = Unbounded((*shape, 1), dtype=torch.float32, device=self.device)
+        self.observation_spec[keys.SIM_RESET] = Categorical(2, (*shape, 1), dtype=torch.bool, device=self.device)
         self.done_spec = Composite(
             {k: Categorical(2, (*shape, 1), dtype=torch.bool, device=self.device) for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)},
             shape=shape, device=self.device,
@@ -148,10 +161,21 @@ class NativeHandEnv(EnvBase):
         action = tensordict.get(keys.ACTION).detach().cpu().numpy().astype(np.float64).reshape(self.num_envs, -1)
         h = self.hand
         ctrl = np.clip(h.ctrl_center + np.clip(action, -1.0, 1.0) * h.ctrl_half_range, h.ctrl_low, h.ctrl_high)
+        started_at = self.state[:, 0].copy()
         self.state, self.sensordata = self._simulate(self.state, ctrl, N_SUBSTEPS)
-        out = self._observation()
+        # An unstable simulation (NaN/Inf, runaway speeds) restarts that hand from a fresh episode
+        # start; the step reports it (sim_reset) and ends the episode as truncated, not failed.
+        bad = unstable(self.state, self.sensordata, self._qvel, started_at=started_at, dt=N_SUBSTEPS * h.model.opt.timestep)
+        if bad.any():
+            self._restart(np.flatnonzero(bad))
+            self.sim_resets += int(bad.sum())
+        out = self._flags(self._observation())
         out[keys.REWARD] = torch.zeros((*self.batch_size, 1), dtype=torch.float32, device=self.device)
-        return TensorDict(self._flags(out), batch_size=self.batch_size, device=self.device)
+        flag = torch.as_tensor(bad, device=self.device).reshape(*self.batch_size, 1)
+        out[keys.SIM_RESET] = flag
+        out[keys.TRUNCATED] = flag.clone()
+        out[keys.DONE] = flag.clone()
+        return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
     def _start_states(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``k`` episode starts as full physics states, and their rest controls (rad)."""
@@ -165,6 +189,13 @@ class NativeHandEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
         idx = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask.reshape(self.num_envs, -1).any(-1).cpu().numpy())
+        self._restart(idx)
+        out = self._flags(self._observation())
+        out[keys.SIM_RESET] = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
+        return TensorDict(out, batch_size=self.batch_size, device=self.device)
+
+    def _restart(self, idx: np.ndarray) -> None:
+        """New episode starts for the hands ``idx``: sampled, settled, retried until on the palm."""
         pending = idx
         for _ in range(MAX_RESET_TRIES):
             if pending.size == 0:
@@ -181,7 +212,6 @@ class NativeHandEnv(EnvBase):
             pending = pending[~ok]  # drawn again, as gymnasium-robotics retries a failed reset
         else:
             raise RuntimeError(f"could not start an episode with the object on the palm in {MAX_RESET_TRIES} tries")
-        return TensorDict(self._flags(self._observation()), batch_size=self.batch_size, device=self.device)
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng = np.random.default_rng(seed)

@@ -39,6 +39,7 @@ class RecordingEnv(EnvBase):
         self.observation_spec = Composite(
             {k: Unbounded((*shape, w)) for k, w in h.observation_widths.items()}, shape=shape
         )
+        self.observation_spec[keys.SIM_RESET] = Categorical(2, (*shape, 1), dtype=torch.bool)
         self.action_spec = Bounded(-1.0, 1.0, shape=(*shape, nu))
         self.reward_spec = Unbounded((*shape, 1))
         self.done_spec = Composite(
@@ -70,6 +71,7 @@ class RecordingEnv(EnvBase):
         }
         for key, value in self.overrides.items():
             obs[key] = torch.as_tensor(value, dtype=torch.float32).expand_as(obs[key]).clone()
+        obs[keys.SIM_RESET] = torch.zeros((*shape, 1), dtype=torch.bool)
         return TensorDict(obs, batch_size=shape)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:

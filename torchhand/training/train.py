@@ -185,6 +185,7 @@ def train(cfg: DictConfig) -> dict:
     start_time = time.perf_counter()
     collect_time = update_time = 0.0
     writer = _transition_writer(cfg, run, env) if cfg.get("collect", False) else None
+    sim_resets = 0
     if frames < total:
         collector = make_collector(cfg, env, agent.policy, total - frames, frames)
         bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
@@ -200,6 +201,8 @@ def train(cfg: DictConfig) -> dict:
             collect_time += t1 - t0
             update_time += t2 - t1
             stats.update(batch_stats(batch, task))
+            sim_resets += int(batch["next", keys.SIM_RESET].sum())
+            stats["perf/sim_resets"] = sim_resets  # hands restarted after an unstable step, this run
             if writer is not None:
                 writer.add(transitions_from_batch(batch, writer.layout, object=cfg.object.name, task_id=writer.task_id(task)))
             fps = batch.numel() / max(t2 - t0, 1e-9)
