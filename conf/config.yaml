@@ -16,6 +16,9 @@ seed: 0
 total_frames: ${task.total_frames}  # Table 4.3, per task
 device: cpu
 eval_episodes: 20                   # episodes per policy in the end-of-training evaluation
+eval:
+  video: false                      # also render the trained policy: <run_dir>/videos + TensorBoard eval/video
+  video_episodes: 1                 # (needs offscreen OpenGL: MUJOCO_GL=egl or osmesa, see recipes.render)
 run_dir: ${hydra:runtime.output_dir}
 checkpoint_every: 50000             # frames between periodic checkpoints (shrinks for short runs)
 log_every: 1                        # collector batches between TensorBoard writes

@@ -49,3 +49,16 @@ def test_render_recipe_writes_mp4_and_gif(tmp_path, renderer):
     assert mp4.stat().st_size > 1000 and mp4.read_bytes()[4:8] == b"ftyp"
     assert gif.read_bytes()[:6] == b"GIF89a"
     assert "18 frames, 2 episodes" in out.stdout  # reset frame + 8 steps, twice
+
+
+def test_eval_video_goes_to_the_run_and_tensorboard(tmp_path, renderer):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    subprocess.run([sys.executable, "-m", "recipes.train", "debug=smoke", "total_frames=1024", "eval_episodes=1",
+                    "eval.video=true", f"hydra.run.dir={tmp_path}"], cwd=ROOT, check=True, capture_output=True, timeout=600, env=env)
+    assert list((tmp_path / "videos").glob("eval_*.mp4")) and list((tmp_path / "videos").glob("eval_*.gif"))
+    acc = EventAccumulator(str(tmp_path), size_guidance={"images": 0})
+    acc.Reload()
+    assert "eval/video" in acc.Tags()["images"]
+    assert acc.Images("eval/video")[0].encoded_image_string[:6] == b"GIF89a"

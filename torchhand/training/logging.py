@@ -42,6 +42,14 @@ class RunLogger:
             for name, value in values.items():
                 self.writer.add_scalar(name, value, step)
 
+    def gif(self, name: str, data: bytes, shape: tuple[int, ...], step: int) -> None:
+        """An animated GIF as a TensorBoard image (what ``add_video`` writes, without moviepy)."""
+        if self.writer is not None:
+            from tensorboard.compat.proto.summary_pb2 import Summary
+
+            image = Summary.Image(height=int(shape[0]), width=int(shape[1]), colorspace=3, encoded_image_string=data)
+            self.writer._get_file_writer().add_summary(Summary(value=[Summary.Value(tag=name, image=image)]), step)
+
     def text(self, name: str, value: str) -> None:
         if self.writer is not None:
             self.writer.add_text(name, f"```\n{value}\n```")

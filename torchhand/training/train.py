@@ -233,6 +233,8 @@ def train(cfg: DictConfig) -> dict:
     elapsed = time.perf_counter() - start_time
 
     results = evaluate_run(cfg, agent.policy, env, episodes=cfg.eval_episodes)
+    if cfg.get("eval", {}).get("video", False):
+        _eval_video(cfg, agent.policy, env, run, logger, frames)
     write_eval(run.eval_json, cfg.object.name, results, task=task, checkpoint=str(run.last), frames=frames)
     final = {"frames": frames, **stats, "perf/train_s": elapsed, "perf/collect_total_s": collect_time,
              "perf/update_total_s": update_time, "perf/frames_trained": frames - start_frames}
@@ -244,6 +246,32 @@ def train(cfg: DictConfig) -> dict:
     logger.close()
     _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results)
     return final
+
+
+def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
+    """``eval.video=true``: episodes of the trained policy as MP4 + GIF in ``<run_dir>/videos`` and
+    as an animated image ``eval/video`` in TensorBoard. A machine without offscreen OpenGL gets a
+    warning, not a failed run: the training it finished is kept."""
+    import warnings
+
+    from torchhand.render import HandRenderer, write_video
+
+    env = env_from_cfg(cfg, seed=cfg.seed + EVAL_SEED_OFFSET, batched=False)
+    norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
+    if norm is not None and train_norm is not None:
+        norm.load_state_dict(train_norm.state_dict())
+        norm.freeze()
+    try:
+        renderer = HandRenderer(env, width=320, height=240)
+    except (RuntimeError, ValueError) as err:
+        warnings.warn(f"eval.video=true but no video: {err}", stacklevel=2)
+        return
+    shots = renderer.episodes(policy, int(cfg.eval.video_episodes))
+    renderer.close()
+    mp4 = write_video(shots, run.dir / "videos" / f"eval_{frames:09d}.mp4")
+    gif = write_video(shots[::2], run.dir / "videos" / f"eval_{frames:09d}.gif", fps=12)
+    logger.gif("eval/video", gif.read_bytes(), shots[0].shape, frames)
+    print(f"  video: {mp4}")
 
 
 def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
