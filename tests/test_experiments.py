@@ -110,7 +110,7 @@ def test_continuing_a_finished_or_interrupted_experiment(tmp_path):
     assert (root / "lift" / "seed0" / "eval.json").is_file() and (root / "report.md").is_file()
 
 
-@pytest.mark.parametrize("name, run", [("exp1_ppo_vs_sac", "stabilize_sac"), ("exp6_synergies", "human")])
+@pytest.mark.parametrize("name, run", [("exp1_ppo_vs_sac", "stabilize_ppo"), ("exp6_synergies", "human")])
 def test_runs_experiments_at_smoke_budget(name, run, tmp_path):
     experiment(tmp_path, f"experiment={name}", f"only=[{run}]")
     report = (tmp_path / name / "smoke" / "report.md").read_text()
