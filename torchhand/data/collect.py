@@ -1,0 +1,109 @@
+"""Record transitions while a policy acts: a random policy or a trained checkpoint.
+
+``recipes/collect.py`` composes ``conf/collect.yaml`` and calls :func:`collect_from_cfg`; training
+records its own experience with ``collect=true`` (see :mod:`torchhand.training.train`).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torchrl.collectors import Collector
+from tqdm import tqdm
+
+from torchhand.data.transitions import TransitionWriter, size_on_disk, transitions_from_batch
+from torchhand.envs.constants import OBJECTS, check_choice
+from torchhand.envs.make import make_env
+from torchhand.transforms import state_layout_of
+
+
+def collect(env, policy, writer: TransitionWriter, *, frames: int, object: str, task: str,
+            frames_per_batch: int = 4096, progress: bool = False) -> int:
+    """Step ``env`` under ``policy`` (``None``: uniformly random actions) for ``frames`` steps and
+    append every transition to ``writer``; returns the number written.
+
+    Examples:
+        >>> import tempfile
+        >>> from torchhand import make_env
+        >>> env = make_env("explore", "cube", seed=0, num_envs=4)
+        >>> with tempfile.TemporaryDirectory() as tmp:
+        ...     with TransitionWriter(tmp, state_layout_of(env), tasks=["explore"], chunk_size=64) as w:
+        ...         collect(env, None, w, frames=128, object="cube", task="explore", frames_per_batch=64)
+        ...         w.meta["num_chunks"]
+        128
+        2
+    """
+    check_choice("object", object, OBJECTS)
+    layout = state_layout_of(env)
+    task_id = writer.task_id(task)
+    n_envs = max(1, env.batch_size.numel())
+    # Whole steps of the batch of hands, no more than asked for; the last batch is cut to size.
+    frames_per_batch = max(n_envs, min(frames_per_batch, -(-frames // n_envs) * n_envs) // n_envs * n_envs)
+    total = -(-frames // frames_per_batch) * frames_per_batch
+    collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=total,
+                          auto_register_policy_transforms=False)  # the policy needs no env transform
+    written = 0
+    with tqdm(total=frames, unit="frame", desc=f"collect {task}/{object}", disable=not progress) as bar:
+        for batch in collector:
+            rows = transitions_from_batch(batch, layout, object=object, task_id=task_id)[: frames - written]
+            writer.add(rows)
+            written += rows.shape[0]
+            bar.update(rows.shape[0])
+    collector.shutdown()
+    return written
+
+
+def collect_from_cfg(cfg: DictConfig) -> dict:
+    """``recipes.collect``: record ``cfg.frames`` transitions per object of ``cfg.objects``."""
+    objects = list(cfg.objects) if not isinstance(cfg.objects, str) else [cfg.objects]
+    for obj in objects:
+        check_choice("object", obj, OBJECTS)
+    if int(cfg.frames) < 1:
+        raise ValueError(f"frames={cfg.frames} must be >= 1 (transitions per object)")
+    out = Path(cfg.out)
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(1)  # the rollout pool has the cores; the policy is one small MLP
+    started = time.perf_counter()
+    writer = None
+    task = cfg.task
+    for i, obj in enumerate(objects):
+        seed = int(cfg.seed) + 1000 * i
+        if cfg.policy == "random":
+            env = make_env(task, obj, synergy=cfg.synergy, num_envs=cfg.num_envs, seed=seed, touch=cfg.get("touch", "continuous"))
+            policy = None
+        else:
+            from torchhand.training.train import load_policy  # training imports data: import here
+
+            env, policy, payload = load_policy(cfg.policy, object=obj, seed=seed, batched=True)
+            task = payload["meta"]["task"]
+        if writer is None:
+            touch = cfg.get("touch", "continuous") if cfg.policy == "random" else OmegaConf.create(payload["meta"]["config"]).env.get("touch", "continuous")
+            info = {"policy": str(cfg.policy), "seed": int(cfg.seed), "touch": touch, "config": OmegaConf.to_yaml(cfg)}
+            writer = TransitionWriter(out, state_layout_of(env), tasks=[task], chunk_size=cfg.chunk_size, info=info)
+        elif task not in writer.meta["tasks"]:
+            writer.meta["tasks"].append(task)
+        collect(env, policy, writer, frames=int(cfg.frames), object=obj, task=task,
+                frames_per_batch=int(cfg.frames_per_batch), progress=cfg.progress)
+        writer.flush()  # one object's rows never wait in memory while the next one collects
+        env.close()
+    writer.close()
+    elapsed = time.perf_counter() - started
+    n = writer.meta["num_transitions"]
+    size = size_on_disk(out)
+    summary = {
+        "dataset": str(out),
+        "transitions": n,
+        "per_object": writer.meta["transitions_per_object"],
+        "bytes": size,
+        "mb_per_million": size / max(n, 1) * 1e6 / 2**20,
+        "seconds": elapsed,
+    }
+    print(
+        f"\n{n} transitions in {writer.meta['num_chunks']} chunks at {out} ({size / 2**20:.1f} MiB on disk, "
+        f"{summary['mb_per_million']:.0f} MiB per million transitions), {elapsed:.0f} s"
+        f"\nper object: {summary['per_object']}\ntrain a forward model: python -m recipes.train_fm dataset={out}"
+    )
+    return summary

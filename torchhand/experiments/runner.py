@@ -1,0 +1,242 @@
+"""Run a thesis experiment (conf/experiment/*.yaml) end to end: train, chain, evaluate, report.
+
+An experiment config is a ``# @package _global_`` file of the training config with a ``plan`` node:
+
+- ``kind: runs``: every entry of ``plan.runs`` (a name -> training overrides) for every seed;
+- ``kind: curriculum``: every entry trained through ``plan.curriculum`` (objects, one period each,
+  ``plan.period_frames`` frames), each period starting from the previous period's policy
+  (``init_from``);
+- ``kind: forward_model``: ``recipes.train_fm`` over ``plan.grid`` on the transitions that another
+  experiment's runs recorded (``plan.data_from``, ``plan.data_run``).
+
+After training, every trained model is evaluated on every object of ``plan.eval_objects`` (skipped
+where its ``eval.json`` already has that object), then ``report.md`` / ``report.csv`` and the plots
+are written. Every step is skipped when its output exists and resumed from its last checkpoint when
+it was interrupted, so running the same command again continues an experiment where it stopped.
+
+Layout: ``<experiment_dir>/<name>/<budget>/<run>/seed<k>/`` (curriculum: ``.../seed<k>/p<i>_<object>/``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import DictConfig, OmegaConf
+
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+KINDS = ("runs", "curriculum", "forward_model")
+#: command-line keys of recipes.experiment that must not reach the training runs
+EXPERIMENT_KEYS = ("budget", "seeds", "experiment_dir", "only")
+
+
+@dataclass
+class Job:
+    """One training run of an experiment."""
+
+    run: str
+    seed: int
+    dir: Path
+    overrides: list[str]
+    frames: int
+    object: str
+    period: int | None = None
+    init_from: Path | None = None
+    label: str = ""
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def done(self) -> bool:
+        return (self.dir / "eval.json").is_file()
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.dir / "checkpoints" / "last.pt"
+
+
+@contextlib.contextmanager
+def _hydra(config_dir: Path):
+    """Compose configs with Hydra: inside a running app its instance is reused, else one is made."""
+    if GlobalHydra.instance().is_initialized():
+        yield
+    else:
+        with initialize_config_dir(config_dir=str(config_dir), version_base="1.3"):
+            yield
+
+
+def experiment_root(cfg: DictConfig) -> Path:
+    return Path(cfg.experiment_dir) / cfg.plan.name / cfg.budget
+
+
+def _budget(cfg: DictConfig) -> DictConfig:
+    if cfg.budget not in cfg.budgets:
+        raise ValueError(f"budget={cfg.budget!r}: choose one of {', '.join(cfg.budgets)} (see conf/config.yaml budgets)")
+    return cfg.budgets[cfg.budget]
+
+
+def _frames(cfg: DictConfig, full: int) -> int:
+    budget = _budget(cfg)
+    if budget.get("frames"):
+        return int(budget.frames)
+    return max(1, int(math.ceil(full * float(budget.fraction))))
+
+
+def _user_overrides(overrides: list[str]) -> list[str]:
+    """The command line minus the experiment's own keys (they pick the plan, not a run's config)."""
+    return [o for o in overrides if o.split("=", 1)[0].lstrip("+~") not in EXPERIMENT_KEYS]
+
+
+def plan_jobs(cfg: DictConfig, overrides: list[str] = ()) -> list[Job]:
+    """Every training run of a ``runs`` or ``curriculum`` experiment, in execution order."""
+    plan = cfg.plan
+    if plan.kind not in KINDS:
+        raise ValueError(f"plan.kind={plan.kind!r}: choose one of {KINDS}")
+    root = experiment_root(cfg)
+    budget = _budget(cfg)
+    base = [*_user_overrides(list(overrides)), *budget.get("overrides", [])]
+    only = list(cfg.get("only") or [])
+    unknown = [r for r in only if r not in plan.runs]
+    if unknown:
+        raise ValueError(f"only={unknown}: {cfg.plan.name} has runs {list(plan.runs)}")
+    jobs = []
+    for seed in range(int(cfg.seeds)):
+        for run, run_overrides in plan.runs.items():
+            if only and run not in only:
+                continue
+            common = [*base, *run_overrides, f"seed={seed}", f"eval_episodes={budget.eval_episodes}", "progress=false"]
+            if plan.kind == "runs":
+                for obj in plan.get("objects", [cfg.object.name]):
+                    full = _composed_frames(common + [f"object={obj}"])
+                    name = run if len(plan.get("objects", [])) <= 1 else f"{run}_{obj}"
+                    jobs.append(Job(run=name, seed=seed, dir=root / name / f"seed{seed}", object=obj,
+                                    overrides=common + [f"object={obj}"], frames=_frames(cfg, full), label=name))
+            else:
+                previous = None
+                counts: dict[str, int] = {}
+                for i, obj in enumerate(plan.curriculum):
+                    counts[obj] = counts.get(obj, 0) + 1
+                    label = f"{obj.capitalize()}{counts[obj]}"
+                    job_dir = root / run / f"seed{seed}" / f"p{i}_{obj}"
+                    jobs.append(Job(run=run, seed=seed, dir=job_dir, object=obj, period=i, init_from=previous, label=label,
+                                    overrides=common + [f"object={obj}"], frames=_frames(cfg, int(plan.period_frames))))
+                    previous = job_dir / "checkpoints" / "last.pt"
+    return jobs
+
+
+def _composed_frames(overrides: list[str]) -> int:
+    with _hydra(CONF_DIR):
+        return int(compose("config", overrides=[o for o in overrides if not o.startswith("hydra")]).total_frames)
+
+
+def run_job(job: Job) -> None:
+    """Train one job (or resume it after an interruption); nothing to do when it finished."""
+    from torchhand.training import train
+
+    if job.done:
+        return
+    overrides = [*job.overrides, f"total_frames={job.frames}", f"run_dir={job.dir}"]
+    if job.checkpoint.is_file():
+        overrides.append("resume=true")
+    elif job.init_from is not None:
+        if not job.init_from.is_file():
+            raise FileNotFoundError(f"period {job.period} of {job.run} starts from {job.init_from}, which does not exist")
+        overrides.append(f"init_from={job.init_from}")
+    with _hydra(CONF_DIR):
+        cfg = compose("config", overrides=overrides)
+    print(f"\n##### {job.dir}  ({job.frames} frames)", flush=True)
+    train(cfg)
+
+
+def evaluate_jobs(cfg: DictConfig, jobs: list[Job]) -> None:
+    """Every trained model on every object of ``plan.eval_objects`` (already evaluated ones skipped)."""
+    from torchhand.training import evaluate_checkpoint
+
+    episodes = int(_budget(cfg).eval_episodes)
+    for job in jobs:
+        done = json.loads((job.dir / "eval.json").read_text()).get("results", {})
+        for obj in cfg.plan.get("eval_objects", []):
+            if obj not in done:
+                # the random baseline does not depend on the model: once per object, on the first period's
+                evaluate_checkpoint(job.checkpoint, object=obj, episodes=episodes, seed=int(cfg.seed) + 10_000,
+                                    random=not job.period)
+
+
+def run_forward_model_grid(cfg: DictConfig) -> list[Path]:
+    """``kind: forward_model``: the train_fm grid on another experiment's recorded transitions."""
+    from torchhand.training.forward_model import summarize_fm, train_forward_model
+
+    plan = cfg.plan
+    root = experiment_root(cfg)
+    source = Path(cfg.experiment_dir) / plan.data_from / cfg.budget / plan.data_run
+    datasets = sorted(str(p) for p in source.rglob("transitions") if (p / "meta.json").is_file())
+    if not datasets:
+        raise FileNotFoundError(
+            f"{plan.name} trains on the transitions {plan.data_from} records in {source}, and there are none: run "
+            f"`python -m recipes.experiment experiment={plan.data_from} budget={cfg.budget}` first"
+        )
+    outs = []
+    grid = {k: list(v) for k, v in plan.grid.items()}
+    for values in itertools.product(*grid.values()):
+        point = dict(zip(grid, values))
+        name = "_".join(f"{k}{v}" for k, v in point.items())
+        out = root / name
+        outs.append(out)
+        if (out / "metrics.json").is_file():
+            continue
+        # train_fm's own config root, read as a file (it is not a group of the training config)
+        fm_cfg = OmegaConf.load(CONF_DIR / "train_fm" / "train_fm.yaml")
+        fm_cfg.pop("hydra")
+        fm_cfg.merge_with({"dataset": datasets, "out_dir": str(out), "max_epochs": int(_budget(cfg).fm_max_epochs),
+                           "progress": False, "seed": int(cfg.seed), **point, **dict(plan.get("train_fm", {}))})
+        train_forward_model(fm_cfg)
+    summarize_fm(root)
+    return outs
+
+
+def chosen_forward_model(cfg: DictConfig) -> Path:
+    """The forward model an ``fm_from`` experiment uses: the ``chosen`` point of that grid."""
+    from hydra import compose as _compose
+
+    with _hydra(CONF_DIR):
+        source = _compose("config", overrides=[f"experiment={cfg.plan.fm_from}"])
+    point = source.plan.chosen
+    name = "_".join(f"{k}{v}" for k, v in point.items())
+    return Path(cfg.experiment_dir) / cfg.plan.fm_from / cfg.budget / name / "forward_model.pt"
+
+
+def run_experiment(cfg: DictConfig, overrides: list[str] = ()) -> Path:
+    """Run (or continue) the experiment ``cfg.plan`` describes; returns its directory."""
+    from torchhand.experiments.plots import plot_experiment
+    from torchhand.experiments.report import write_report
+
+    if "plan" not in cfg or cfg.plan is None:
+        raise ValueError("no experiment selected: pass experiment=<name> (conf/experiment/*.yaml: exp1_ppo_vs_sac ... exp6_synergies)")
+    root = experiment_root(cfg)
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+    if cfg.plan.kind == "forward_model":
+        run_forward_model_grid(cfg)
+    else:
+        overrides = list(overrides)
+        if cfg.plan.get("fm_from"):
+            path = chosen_forward_model(cfg)
+            if not path.is_file():
+                raise FileNotFoundError(
+                    f"{cfg.plan.name} uses the forward model of {cfg.plan.fm_from} ({path}), which does not exist yet: "
+                    f"run `python -m recipes.experiment experiment={cfg.plan.fm_from} budget={cfg.budget}` first"
+                )
+            overrides += ["fm=on", f"fm.checkpoint={path}"]
+        jobs = plan_jobs(cfg, overrides)
+        for job in jobs:
+            run_job(job)
+        evaluate_jobs(cfg, jobs)
+        write_report(cfg, jobs, root)
+    plot_experiment(root)
+    print(f"\nexperiment {cfg.plan.name} ({cfg.budget}) in {root}")
+    return root
