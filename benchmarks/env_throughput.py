@@ -10,7 +10,6 @@ persistent thread pool (the physics limit); ``make_base_env`` on the gym and nat
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -22,6 +21,7 @@ import torch
 from mujoco import rollout
 
 from torchhand import make_base_env, make_env
+from torchhand.atomic import write_json_atomic
 from torchhand.envs import hand_model
 from torchhand.envs.gym_backend import gym_id
 from torchhand.envs.model import N_SUBSTEPS, import_gymnasium_robotics
@@ -116,9 +116,7 @@ def main() -> None:
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    tmp.replace(out)  # atomic: a killed run never leaves half a file
+    write_json_atomic(out, result)  # a killed run never leaves half a file
     print(f"written {out}")
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import json
 import platform
 import tempfile
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 import torch
 from hydra import compose, initialize_config_dir
 
+from torchhand.atomic import write_json_atomic
 from torchhand.training import train
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
@@ -78,9 +78,7 @@ def main() -> None:
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    tmp.replace(out)
+    write_json_atomic(out, result)  # a killed run never leaves half a file
     print(f"\nwritten {out}")
 
 

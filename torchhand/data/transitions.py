@@ -164,7 +164,11 @@ class TransitionWriter:
                 "tasks": list(tasks),
                 "info": dict(info or {}),
             }
-        self._refresh_counts()
+        # The chunk directories are the truth (a killed writer may have renamed one in without
+        # updating meta.json): count them all once here, then each new one as it is written.
+        self.meta.update(chunks=[], num_chunks=0, num_transitions=0, transitions_per_object={}, bytes_on_disk=0)
+        for chunk in chunk_dirs(self.path):
+            self._count(chunk)
         self._write_meta()
 
     def task_id(self, task: str) -> int:
@@ -214,23 +218,21 @@ class TransitionWriter:
         rows = TensorDict({k: rows[k].to(d) for k, d in FIELDS.items()}, batch_size=rows.batch_size)
         rows.memmap(tmp, num_threads=0)
         os.replace(tmp, final)
-        self._refresh_counts()
+        self._count(final)
         self._write_meta()
 
-    def _refresh_counts(self) -> None:
-        chunks = chunk_dirs(self.path)
-        self.meta["chunks"] = [[c.name, _rows_in(c)] for c in chunks]
-        self.meta["num_chunks"] = len(chunks)
-        self.meta["num_transitions"] = sum(n for _, n in self.meta["chunks"])
-        counts = self.meta.setdefault("transitions_per_object", {})
-        counts.clear()
-        for c in chunks:
-            ids = TensorDict.load_memmap(c)[keys.OBJECT_ID]
-            for i, name in enumerate(OBJECTS):
-                n = int((ids == i).sum())
-                if n:
-                    counts[name] = counts.get(name, 0) + n
-        self.meta["bytes_on_disk"] = sum(f.stat().st_size for c in chunks for f in c.iterdir())
+    def _count(self, chunk: Path) -> None:
+        """Add one complete chunk's rows, objects and bytes to the metadata."""
+        ids = TensorDict.load_memmap(chunk)[keys.OBJECT_ID]
+        meta, counts = self.meta, self.meta["transitions_per_object"]
+        meta["chunks"].append([chunk.name, int(ids.shape[0])])
+        meta["num_chunks"] += 1
+        meta["num_transitions"] += int(ids.shape[0])
+        for i, name in enumerate(OBJECTS):
+            n = int((ids == i).sum())
+            if n:
+                counts[name] = counts.get(name, 0) + n
+        meta["bytes_on_disk"] += _chunk_bytes(chunk)
 
     def _write_meta(self) -> None:
         write_json_atomic(self.path / "meta.json", self.meta)
@@ -241,8 +243,8 @@ def chunk_dirs(path: str | Path) -> list[Path]:
     return sorted(p for p in Path(path).glob(f"{_CHUNK_PREFIX}*") if p.is_dir() and (p / "meta.json").is_file())
 
 
-def _rows_in(chunk: Path) -> int:
-    return int(TensorDict.load_memmap(chunk).shape[0])
+def _chunk_bytes(chunk: Path) -> int:
+    return sum(f.stat().st_size for f in chunk.iterdir())
 
 
 def read_meta(path: str | Path) -> dict:
@@ -285,16 +287,15 @@ def load_transitions(
         chunks = chunk_dirs(p)
         if not chunks:
             raise ValueError(f"{p} holds no complete chunk yet; collect more transitions (chunks hold {meta.get('chunks')})")
+        lut = None
+        if len(metas) > 1:  # task ids index each dataset's own task list: map them to the first's
+            merged = metas[0]["tasks"]
+            merged.extend(n for n in meta["tasks"] if n not in merged)
+            lut = torch.tensor([merged.index(n) for n in meta["tasks"]], dtype=torch.int8)
         for c in chunks:
             part = TensorDict.load_memmap(c)
-            if len(metas) > 1:  # task ids index each dataset's own task list: map them to the first's
+            if lut is not None:
                 part = part.clone()
-                names = meta["tasks"]
-                merged = metas[0]["tasks"]
-                for name in names:
-                    if name not in merged:
-                        merged.append(name)
-                lut = torch.tensor([merged.index(n) for n in names], dtype=torch.int8)
                 part[keys.TASK_ID] = lut[part[keys.TASK_ID].long()]
             parts.append(part)
     # One copy from the memory maps into memory (torch.cat of memory-mapped parts allocates anew).
@@ -309,4 +310,4 @@ def load_transitions(
 
 def size_on_disk(path: str | Path) -> int:
     """Bytes of a dataset's chunks."""
-    return sum(f.stat().st_size for c in chunk_dirs(path) for f in c.iterdir())
+    return sum(_chunk_bytes(c) for c in chunk_dirs(path))

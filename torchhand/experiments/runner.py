@@ -156,6 +156,7 @@ def run_job(job: Job) -> None:
 def evaluate_jobs(cfg: DictConfig, jobs: list[Job]) -> None:
     """Every trained model on every object of ``plan.eval_objects`` (already evaluated ones skipped)."""
     from torchhand.training import evaluate_checkpoint
+    from torchhand.training.train import EVAL_SEED_OFFSET
 
     episodes = int(_budget(cfg).eval_episodes)
     for job in jobs:
@@ -163,7 +164,7 @@ def evaluate_jobs(cfg: DictConfig, jobs: list[Job]) -> None:
         for obj in cfg.plan.get("eval_objects", []):
             if obj not in done:
                 # the random baseline does not depend on the model: once per object, on the first period's
-                evaluate_checkpoint(job.checkpoint, object=obj, episodes=episodes, seed=int(cfg.seed) + 10_000,
+                evaluate_checkpoint(job.checkpoint, object=obj, episodes=episodes, seed=int(cfg.seed) + EVAL_SEED_OFFSET,
                                     random=not job.period)
 
 
@@ -184,8 +185,7 @@ def run_forward_model_grid(cfg: DictConfig) -> list[Path]:
     grid = {k: list(v) for k, v in plan.grid.items()}
     for values in itertools.product(*grid.values()):
         point = dict(zip(grid, values))
-        name = "_".join(f"{k}{v}" for k, v in point.items())
-        out = root / name
+        out = root / _point_name(point)
         outs.append(out)
         if (out / "metrics.json").is_file():
             continue
@@ -199,15 +199,16 @@ def run_forward_model_grid(cfg: DictConfig) -> list[Path]:
     return outs
 
 
+def _point_name(point: dict) -> str:
+    """A forward-model grid point's directory name, e.g. ``batch_size256_latent_dim40``."""
+    return "_".join(f"{k}{v}" for k, v in point.items())
+
+
 def chosen_forward_model(cfg: DictConfig) -> Path:
     """The forward model an ``fm_from`` experiment uses: the ``chosen`` point of that grid."""
-    from hydra import compose as _compose
-
     with _hydra(CONF_DIR):
-        source = _compose("config", overrides=[f"experiment={cfg.plan.fm_from}"])
-    point = source.plan.chosen
-    name = "_".join(f"{k}{v}" for k, v in point.items())
-    return Path(cfg.experiment_dir) / cfg.plan.fm_from / cfg.budget / name / "forward_model.pt"
+        source = compose("config", overrides=[f"experiment={cfg.plan.fm_from}"])
+    return Path(cfg.experiment_dir) / cfg.plan.fm_from / cfg.budget / _point_name(source.plan.chosen) / "forward_model.pt"
 
 
 def run_experiment(cfg: DictConfig, overrides: list[str] = ()) -> Path:

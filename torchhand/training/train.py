@@ -256,11 +256,7 @@ def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
 
     from torchhand.render import HandRenderer, write_video
 
-    env = env_from_cfg(cfg, seed=cfg.seed + EVAL_SEED_OFFSET, batched=False)
-    norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
-    if norm is not None and train_norm is not None:
-        norm.load_state_dict(train_norm.state_dict())
-        norm.freeze()
+    env = eval_env(cfg, train_env)
     try:
         renderer = HandRenderer(env, width=320, height=240)
     except (RuntimeError, ValueError) as err:
@@ -274,14 +270,19 @@ def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
     print(f"  video: {mp4}")
 
 
-def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
-    """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
+def eval_env(cfg, train_env, *, object: str | None = None):
+    """A fresh unbatched env, seeded apart from training, with the training obs normalization frozen in."""
     env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=False)
     norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
     if norm is not None and train_norm is not None:
         norm.load_state_dict(train_norm.state_dict())
         norm.freeze()
-    return trained_vs_random(env, policy, episodes, cfg.task.name)
+    return env
+
+
+def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
+    """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
+    return trained_vs_random(eval_env(cfg, train_env, object=object), policy, episodes, cfg.task.name)
 
 
 def load_policy(checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False):
