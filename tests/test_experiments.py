@@ -57,11 +57,27 @@ def test_every_experiment_composes_and_plans(name, tmp_path):
 
 def test_paper_and_short_budgets_follow_the_thesis(tmp_path):
     paper = plan_jobs(compose_exp("experiment=exp2_cube", "seeds=1"), ["experiment=exp2_cube"])
-    assert {j.run: j.frames for j in paper} == {"explore": 1_500_000, "rotate_z": 800_000, "rotate_x": 800_000, "lift": 700_000}
+    assert {j.run: j.frames for j in paper} == {"explore": 1_500_000, "rotate_z": 800_000, "rotate_x": 800_000,
+                                               "rotate_z_shaped": 800_000, "lift": 700_000}
     short = plan_jobs(compose_exp("experiment=exp3_curriculum", "budget=short", "seeds=1"), ["experiment=exp3_curriculum"])
     assert {j.frames for j in short} == {20_000}
     with pytest.raises(ValueError, match="only=\\['walk'\\]"):
         plan_jobs(compose_exp("experiment=exp2_cube", "only=[walk]"), [])
+
+
+def test_ppo_and_sac_train_equal_frames():
+    """exp1 compares PPO and SAC on exactly the same frames (PPO batches 4096, SAC 1024: without
+    equalizing, a 10,000-frame budget would give 12,288 vs 10,240)."""
+    from torchhand.training.config import fit_budget
+
+    for budget in ("paper", "short"):
+        jobs = plan_jobs(compose_exp("experiment=exp1_ppo_vs_sac", f"budget={budget}", "seeds=1"), ["experiment=exp1_ppo_vs_sac"])
+        frames = {j.run: j.frames for j in jobs}
+        assert frames["explore_ppo"] == frames["explore_sac"] and frames["stabilize_ppo"] == frames["stabilize_sac"]
+        for job in jobs:  # and that is what each run really trains: whole batches of its own algorithm
+            cfg = compose_exp(*job.overrides, f"total_frames={job.frames}")
+            assert fit_budget(cfg)[0].total_frames == job.frames
+    assert frames == {"explore_ppo": 32768, "explore_sac": 32768, "stabilize_ppo": 12288, "stabilize_sac": 12288}
 
 
 def test_curriculum_forward_model_and_comparison_chain(tmp_path):

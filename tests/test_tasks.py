@@ -158,6 +158,25 @@ def test_rotate_hand_computed():
     assert out[keys.REWARD].item() == -10 and out[keys.TERMINATED].item()
 
 
+def test_rotate_progress_shaping():
+    """``progress`` is the angle to the goal closed over a step (rad), 0 by default in the reward."""
+    s = Scripted(RotateTask(HAND, axis="z", seed=1, weights={"progress": 2.0}))
+    goal = s.reset(object_pose=pose())[keys.GOAL_QUAT].clone()
+    theta = signed_turn(goal, IDENTITY, "z")
+    step = math.copysign(math.radians(10), theta)
+    out = s.step(object_pose=pose(turn("z", math.degrees(step))))
+    assert out[keys.reward_term("progress")].item() == pytest.approx(math.radians(10), abs=1e-4)
+    assert out[keys.REWARD].item() == pytest.approx(2.0 * math.radians(10), abs=1e-4)  # no key reached yet
+    back = s.step(object_pose=pose())  # turned back: the same angle lost
+    assert back[keys.reward_term("progress")].item() == pytest.approx(-math.radians(10), abs=1e-4)
+    dropped = s.step(object_pose=pose(turn("z", math.degrees(step)), height=0.0))
+    assert dropped[keys.reward_term("progress")].item() == 0  # a drop is not progress
+    thesis = Scripted(RotateTask(HAND, axis="z", seed=1))
+    thesis.reset(object_pose=pose())
+    out = thesis.step(object_pose=pose(turn("z", math.degrees(step))))
+    assert out[keys.REWARD].item() == 0 and out[keys.reward_term("progress")].item() != 0
+
+
 def test_rotate_rejects_bad_options():
     with pytest.raises(ValueError, match="unknown rotation axis 'y'"):
         RotateTask(HAND, axis="y")

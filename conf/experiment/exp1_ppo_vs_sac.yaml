@@ -5,6 +5,7 @@ defaults:
 plan:
   name: exp1_ppo_vs_sac
   kind: runs
+  equal_frames: true   # each pair trains exactly the same frames (whole batches of both algorithms)
   description: "PPO vs SAC on the cube (thesis Tables 4.1, 4.2): the same frames for both; explore at 300k (Table 4.1), stabilize at 100k."
   runs:
     explore_ppo: [task=explore, algo=ppo, total_frames=300000]

@@ -10,5 +10,8 @@ plan:
     explore: [task=explore]
     rotate_z: [task=rotate, task.options.axis=z]
     rotate_x: [task=rotate, task.options.axis=x]
+    # not in the thesis: its rotate controller never learned; the same task with a dense
+    # potential-based progress term (docs/tasks.md), the goal count still the metric
+    rotate_z_shaped: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0]
     lift: [task=lift]
   eval_objects: []

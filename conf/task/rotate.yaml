@@ -8,4 +8,4 @@ options:
   goal_in_state: true
   axis: z
   tolerance: 0.2617993877991494     # 15 degrees
-  weights: {key_orientation: 1.0, goal: 20.0, drop: -10.0}
+  weights: {key_orientation: 1.0, goal: 20.0, drop: -10.0, progress: 0.0}  # progress: not in the thesis (docs/tasks.md)

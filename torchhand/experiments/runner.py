@@ -126,7 +126,42 @@ def plan_jobs(cfg: DictConfig, overrides: list[str] = ()) -> list[Job]:
                     jobs.append(Job(run=run, seed=seed, dir=job_dir, object=obj, period=i, init_from=previous, label=label,
                                     overrides=common + [f"object={obj}"], frames=_frames(cfg, int(plan.period_frames))))
                     previous = job_dir / "checkpoints" / "last.pt"
+    if plan.get("equal_frames"):
+        _equalize_frames(jobs)
     return jobs
+
+
+def _fitted_total(job: Job, frames: int) -> int:
+    """The frames ``job`` would really train for a budget of ``frames`` (whole collector batches)."""
+    from torchhand.training.config import fit_budget
+
+    with _hydra(CONF_DIR):
+        # run_dir only so that the config resolves (outside a Hydra app there is no output dir)
+        cfg = compose("config", overrides=[*job.overrides, f"total_frames={frames}", f"run_dir={job.dir}"])
+    return int(fit_budget(cfg)[0].total_frames)
+
+
+def _equalize_frames(jobs: list[Job]) -> None:
+    """``plan.equal_frames``: runs given the same budget (per seed) train exactly the same frames.
+
+    Each algorithm rounds its budget up to whole collector batches (PPO 4096 frames, SAC 1024), so
+    a comparison on equal frames needs a budget that is a whole number of batches for every run of
+    the group: the smallest one at or above the budget that every run keeps unchanged.
+    """
+    groups: dict[tuple[int, int], list[Job]] = {}
+    for job in jobs:
+        groups.setdefault((job.seed, job.frames), []).append(job)
+    for group in groups.values():
+        target = max(_fitted_total(job, group[0].frames) for job in group)
+        for _ in range(16):  # converges in one or two rounds (batch sizes only shrink for tiny budgets)
+            totals = {_fitted_total(job, target) for job in group}
+            if totals == {target}:
+                break
+            target = max(totals)
+        else:
+            raise RuntimeError(f"no common frame count for {[j.run for j in group]} near {group[0].frames}")
+        for job in group:
+            job.frames = target
 
 
 def _composed_frames(overrides: list[str]) -> int:

@@ -28,7 +28,14 @@ class RotateTask(Task):
     15 degrees, half the key spacing, so consecutive keys do not overlap). A drop pays -10 and ends
     the episode. The goal is observed as :data:`~torchhand.keys.GOAL_QUAT`.
 
-    Terms: ``key_orientation`` (count), ``goal`` (0/1), ``drop``. Metric: :data:`~torchhand.keys.N_GOALS`.
+    ``progress`` (not in the thesis; weight 0 by default, so the thesis's reward is unchanged) is a
+    potential-based shaping term (Ng et al., 1999): the decrease of the geodesic angle to the goal
+    over the step, in rad, ``angle(q_t, g) - angle(q_t+1, g)`` for the goal ``g`` held during the
+    step. It sums to the angle closed per goal, so it adds a dense signal between the sparse keys
+    without changing which policies are optimal (``conf/task/rotate_shaped.yaml`` sets it).
+
+    Terms: ``key_orientation`` (count), ``goal`` (0/1), ``drop``, ``progress`` (rad).
+    Metric: :data:`~torchhand.keys.N_GOALS`.
 
     Examples:
         >>> from torchhand.envs import hand_model
@@ -39,7 +46,7 @@ class RotateTask(Task):
 
     name = "rotate"
     metric_key = keys.N_GOALS
-    default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0}
+    default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0, "progress": 0.0}
     env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000}
 
     def __init__(
@@ -106,7 +113,12 @@ class RotateTask(Task):
         # "pending" marks the keys still to be paid; newly_reached wants the claimed ones.
         reached = rewards.newly_reached(quat, self.state["keys"], ~self.state["pending"], self.tolerance) & alive
         pending = self.state["pending"] & ~reached
-        at_goal = (quat_angle(quat, self.state["goal"]).unsqueeze(-1) < self.tolerance) & alive
+        to_goal = quat_angle(quat, self.state["goal"]).unsqueeze(-1)
+        before = quat_angle(tensordict.get(keys.OBJECT_POSE)[..., 3:], self.state["goal"]).unsqueeze(-1)
+        # no progress across a drop or a physics restart (the object was moved, not turned)
+        moved = dropped | next_tensordict.get(keys.SIM_RESET, torch.zeros_like(dropped))
+        progress = torch.where(moved, torch.zeros_like(to_goal), before - to_goal)
+        at_goal = (to_goal < self.tolerance) & alive
         new_goal, new_keys, valid = self._new_goals(quat)
         self.state["goal"] = torch.where(at_goal, new_goal, self.state["goal"])
         self.state["keys"] = torch.where(at_goal.unsqueeze(-1), new_keys, self.state["keys"])
@@ -117,6 +129,7 @@ class RotateTask(Task):
             "key_orientation": reached.sum(-1, keepdim=True).float(),
             "goal": at_goal.float(),
             "drop": dropped.float(),
+            "progress": progress,
         }
 
     def _metric(self):

@@ -37,15 +37,22 @@ def policy_keys(cfg: DictConfig) -> tuple[str, str]:
     return keys.LATENT, keys.LATENT if cfg.fm.get("critic", "state") == "latent" else keys.STATE
 
 
-def env_from_cfg(cfg: DictConfig, *, object: str | None = None, seed: int | None = None, batched: bool = True) -> HandEnv:
+def env_from_cfg(
+    cfg: DictConfig, *, object: str | None = None, seed: int | None = None, batched: bool = True, num_envs: int | None = None
+) -> HandEnv:
     """``make_env`` with the config's task, object, synergy and env options, plus obs normalization.
 
-    ``batched=True`` (training) steps ``env.num_envs`` hands at once on the native backend;
-    ``batched=False`` (evaluation) builds one unbatched hand.
+    ``batched=True`` (training, evaluation) steps ``env.num_envs`` hands at once on the native
+    backend (``num_envs`` overrides that count; 1 builds one unbatched hand); ``batched=False``
+    (videos) builds one unbatched hand.
     """
     fm = fm_source(cfg)
     options = OmegaConf.to_container(cfg.task.options, resolve=True)
-    num_envs = cfg.env.get("num_envs", None) if batched and cfg.env.backend == "native" else None
+    if not batched or cfg.env.backend != "native":
+        num_envs = None
+    elif num_envs is None:
+        num_envs = cfg.env.get("num_envs", None)
+    num_envs = num_envs if num_envs and num_envs > 1 else None
     env = make_env(
         cfg.task.name,
         object or cfg.object.name,

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import torch
+from torchrl.envs import StepCounter
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchhand import keys
@@ -39,15 +40,23 @@ def _stats(values: list[float]) -> dict:
 def evaluate_policy(env, policy, episodes: int, task: str) -> dict:
     """Run ``episodes`` episodes; ``policy=None`` acts uniformly at random (the untrained baseline).
 
-    The trained policy acts deterministically (the mode of its tanh-Gaussian).
+    The trained policy acts deterministically (the mode of its tanh-Gaussian). On a batched env
+    (``env.batch_size == [B]``) the episodes run B at a time: each round resets every hand, steps
+    them all for the episode limit (every hand's first episode ends within it: drop or time limit)
+    and keeps each hand's first episode; a round of 32 hands costs about what one serial episode
+    does, which is what makes the thesis's 1000 evaluation episodes affordable.
     """
     if episodes < 1:
         raise ValueError(f"episodes={episodes} must be >= 1")
-    metrics, rewards, lengths = [], [], []
-    max_steps = 100_000  # episodes end at the task's max_steps or a drop
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        for _ in range(episodes):
-            episode = env.rollout(max_steps, policy=policy, break_when_any_done=True)
+        limit = _episode_limit(env)
+        if env.batch_size and limit is not None:
+            rollouts = _batched_episodes(env, policy, episodes, limit)
+        else:
+            max_steps = 100_000  # episodes end at the task's max_steps or a drop
+            rollouts = (env.rollout(max_steps, policy=policy, break_when_any_done=True) for _ in range(episodes))
+        metrics, rewards, lengths = [], [], []
+        for episode in rollouts:
             metrics.append(episode_metric(task, episode))
             rewards.append(episode["next", keys.EPISODE_REWARD][-1].item())
             lengths.append(int(episode.shape[-1]))
@@ -57,6 +66,30 @@ def evaluate_policy(env, policy, episodes: int, task: str) -> dict:
         "episode_length": _stats(lengths),
         "episodes": episodes,
     }
+
+
+def _episode_limit(env) -> int | None:
+    """The env's episode length limit (its ``StepCounter``'s ``max_steps``), if it has one."""
+    for t in getattr(env, "transform", ()):
+        if isinstance(t, StepCounter) and t.max_steps is not None:
+            return int(t.max_steps)
+    return None
+
+
+def _batched_episodes(env, policy, episodes: int, limit: int):
+    """Yield ``episodes`` single-episode rollouts ``[T]``, from rounds of ``limit`` steps of every hand."""
+    n_hands = env.batch_size.numel()
+    left = episodes
+    while left > 0:
+        # rollout resets every hand first; a hand whose episode ended restarts (auto-reset) and
+        # its later steps are dropped: only each hand's first episode is kept, so none is cut short
+        rollout = env.rollout(limit, policy=policy, break_when_any_done=False).reshape(n_hands, -1)
+        done = rollout["next", keys.DONE].reshape(n_hands, -1)
+        for hand in range(min(n_hands, left)):
+            ends = done[hand].nonzero()
+            length = int(ends[0, 0]) + 1 if len(ends) else done.shape[-1]
+            yield rollout[hand, :length]
+        left -= n_hands
 
 
 def trained_vs_random(env, policy, episodes: int, task: str) -> dict:

@@ -270,9 +270,11 @@ def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
     print(f"  video: {mp4}")
 
 
-def eval_env(cfg, train_env, *, object: str | None = None):
-    """A fresh unbatched env, seeded apart from training, with the training obs normalization frozen in."""
-    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=False)
+def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None = None):
+    """A fresh env, seeded apart from training, with the training obs normalization frozen in:
+    unbatched (``episodes=None``, videos) or a batch of ``min(episodes, env.num_envs)`` hands."""
+    batch = _eval_batch(cfg, episodes)
+    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=batch > 1, num_envs=batch)
     norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
     if norm is not None and train_norm is not None:
         norm.load_state_dict(train_norm.state_dict())
@@ -282,19 +284,31 @@ def eval_env(cfg, train_env, *, object: str | None = None):
 
 def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
     """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
-    return trained_vs_random(eval_env(cfg, train_env, object=object), policy, episodes, cfg.task.name)
+    return trained_vs_random(eval_env(cfg, train_env, object=object, episodes=episodes), policy, episodes, cfg.task.name)
 
 
-def load_policy(checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False):
+def _eval_batch(cfg, episodes: int | None) -> int:
+    """Hands an evaluation of ``episodes`` episodes steps at once (1: one unbatched hand)."""
+    if episodes is None or cfg.env.backend != "native":
+        return 1
+    return max(1, min(int(episodes), int(cfg.env.get("num_envs") or 1)))
+
+
+def load_policy(
+    checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False, episodes: int | None = None
+):
     """A checkpoint's policy and an env for it (its task, synergy and frozen obs normalization).
 
-    Returns ``(env, policy, payload)``; ``object`` defaults to the one it was trained on and
-    ``batched=True`` builds the config's batch of hands.
+    Returns ``(env, policy, payload)``; ``object`` defaults to the one it was trained on;
+    ``batched=True`` builds the config's batch of hands, ``episodes`` a batch sized for evaluating
+    that many episodes (at most the config's ``env.num_envs``).
     """
     payload = load_checkpoint(checkpoint)
     cfg = OmegaConf.create(payload["meta"]["config"])
     cfg.seed = seed
-    env = env_from_cfg(cfg, object=object or cfg.object.name, seed=seed, batched=batched)
+    num_envs = _eval_batch(cfg, episodes) if episodes is not None else None
+    batched = batched or (num_envs or 1) > 1
+    env = env_from_cfg(cfg, object=object or cfg.object.name, seed=seed, batched=batched, num_envs=num_envs)
     check_compatible(payload["meta"], layout(env, cfg.task.name))
     agent = make_agent(cfg, env, *policy_keys(cfg))
     load_policy_into(payload, agent, env, with_optimizers=False)
@@ -314,7 +328,7 @@ def evaluate_checkpoint(
     Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
     ``results[object]``; evaluations of other objects in that file are kept.
     """
-    env, policy, payload = load_policy(checkpoint, object=object, seed=seed, batched=False)
+    env, policy, payload = load_policy(checkpoint, object=object, seed=seed, episodes=episodes)
     cfg = OmegaConf.create(payload["meta"]["config"])
     object = object or cfg.object.name
     results = trained_vs_random(env, policy, episodes, cfg.task.name) if random else {

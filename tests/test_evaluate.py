@@ -1,0 +1,33 @@
+"""Evaluation: a batch of hands plays the episodes, each hand's first episode counted whole."""
+
+import torch
+
+from torchhand import keys
+from torchhand.envs import make_env
+from torchhand.training.evaluate import evaluate_policy
+
+
+def test_batched_evaluation_counts_each_hands_first_episode():
+    # stabilize drops the object at different times on different hands: episodes of unequal length
+    env = make_env("stabilize", "pen", num_envs=4, max_steps=30, seed=5)
+    torch.manual_seed(0)  # the random policy samples the action spec with torch's generator
+    result = evaluate_policy(env, None, episodes=6, task="stabilize")
+    assert result["episodes"] == 6
+    # the same two rounds by hand: reset all, 30 steps, each hand's steps up to its first done
+    torch.manual_seed(0)
+    ref = make_env("stabilize", "pen", num_envs=4, max_steps=30, seed=5)
+    lengths = []
+    for _ in range(2):
+        done = ref.rollout(30, break_when_any_done=False)["next", keys.DONE].squeeze(-1)
+        lengths += [int(d.nonzero()[0, 0]) + 1 for d in done]
+    lengths = torch.tensor(lengths[:6], dtype=torch.float64)
+    assert 1 <= lengths.min() < lengths.max() == 30  # a drop cut one episode short (seed 5)
+    assert result["episode_length"]["mean"] == lengths.mean().item()
+    assert result["metric"]["mean"] == lengths.mean().item()  # stabilize's metric is the episode length
+
+
+def test_unbatched_and_batched_evaluation_agree_on_the_format():
+    one = evaluate_policy(make_env("lift", "cube", max_steps=8, seed=1), None, episodes=2, task="lift")
+    many = evaluate_policy(make_env("lift", "cube", num_envs=3, max_steps=8, seed=1), None, episodes=2, task="lift")
+    assert one.keys() == many.keys() and one["episodes"] == many["episodes"] == 2
+    assert one["episode_length"]["max"] <= 8 and many["episode_length"]["max"] <= 8
