@@ -53,6 +53,28 @@ def test_ppo_smoke_logs_checkpoints_and_evaluates(ppo_run):
     assert "share of steps off the palm" in stdout and "frames/s" in stdout
 
 
+def test_sac_warm_up_ends_at_init_random_frames_even_with_a_smaller_buffer():
+    """The thesis's replay buffer (10,000) is smaller than the reference warm-up (25,600 frames):
+    SAC must still start its updates when the warm-up frames have been collected."""
+    from hydra import compose, initialize_config_dir
+
+    from torchhand.envs import make_env
+    from torchhand.training.agents import make_agent
+
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["algo=sac", "task=stabilize", "run_dir=/tmp/unused", "algo.buffer_size=64",
+                                           "algo.init_random_frames=128", "algo.batch_size=16", "algo.utd_ratio=0.25"])
+    env = make_env("stabilize", "cube", num_envs=8, max_steps=20)
+    agent = make_agent(cfg, env, "state")
+    done = []
+    for step in range(1, 7):
+        with torch.no_grad():
+            batch = env.rollout(4, break_when_any_done=False)  # 32 frames
+        done.append(bool(agent.update(batch, progress=step / 6, frames=32 * step)))
+    assert done == [False, False, False, True, True, True]  # 128 frames in, the buffer holding only 64
+    assert len(agent.buffer) == 64
+
+
 def test_sac_smoke(tmp_path):
     run(train_cmd(tmp_path, "task=explore", "object=cube", "algo=sac", "debug=smoke", "algo.utd_ratio=0.25"))
     acc = EventAccumulator(str(tmp_path))

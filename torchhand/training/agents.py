@@ -50,7 +50,7 @@ class PPOAgent:
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"optimizer": self.optimizer}
 
-    def update(self, batch: TensorDictBase, progress: float) -> dict[str, float]:
+    def update(self, batch: TensorDictBase, progress: float, frames: int | None = None) -> dict[str, float]:
         with torch.no_grad():
             self.gae(batch)
         self.buffer.empty()
@@ -105,9 +105,16 @@ class SACAgent:
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"actor": self.optimizer_actor, "critic": self.optimizer_critic, "alpha": self.optimizer_alpha}
 
-    def update(self, batch: TensorDictBase, progress: float) -> dict[str, float]:
+    def update(self, batch: TensorDictBase, progress: float, frames: int | None = None) -> dict[str, float]:
+        """One batch: store it, then ``utd_ratio`` gradient steps per frame once the warm-up is over.
+
+        ``frames`` (collected so far, this batch included) ends the warm-up at ``init_random_frames``.
+        The count, not the buffer's length, decides: the buffer can be smaller than the warm-up
+        (the thesis's 10,000 against the reference's 25,600), and a resumed run must not wait again.
+        """
         self.buffer.extend(batch.reshape(-1))
-        if len(self.buffer) < max(self.cfg.batch_size, self.cfg.init_random_frames):
+        seen = len(self.buffer) if frames is None else frames
+        if seen < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:
             return {}
         n = max(1, int(batch.numel() * self.cfg.utd_ratio))
         sums: dict[str, float] = {}

@@ -195,7 +195,7 @@ def train(cfg: DictConfig) -> dict:
             t1 = time.perf_counter()
             _torch_threads(cfg, collecting=False)
             frames += batch.numel()
-            losses = agent.update(batch, progress=frames / total)
+            losses = agent.update(batch, progress=frames / total, frames=frames)
             t2 = time.perf_counter()
             collector.update_policy_weights_()
             collect_time += t1 - t0
