@@ -75,6 +75,29 @@ def test_sac_warm_up_ends_at_init_random_frames_even_with_a_smaller_buffer():
     assert len(agent.buffer) == 64
 
 
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_non_finite_loss_skips_the_step_and_keeps_the_weights(algo):
+    """A NaN in a batch (a reward here) must not reach the weights: the step is skipped and counted."""
+    from hydra import compose, initialize_config_dir
+
+    from torchhand.envs import make_env
+    from torchhand.training.agents import make_agent
+
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
+        extra = ["algo.minibatch_size=16", "algo.epochs=1"] if algo == "ppo" else [
+            "algo.init_random_frames=0", "algo.batch_size=16", "algo.utd_ratio=0.125"]
+        cfg = compose("config", overrides=[f"algo={algo}", "task=stabilize", "run_dir=/tmp/unused", *extra])
+    env = make_env("stabilize", "cube", num_envs=8, max_steps=20)
+    agent = make_agent(cfg, env, "state")
+    with torch.no_grad():
+        batch = env.rollout(4, agent.policy, break_when_any_done=False)  # with the log-probs PPO needs
+    batch["next", "reward"][:] = float("nan")
+    before = [p.detach().clone() for p in agent.actor.parameters()]
+    stats = agent.update(batch, progress=0.5, frames=32)
+    assert stats["skipped_updates"] >= 1
+    assert all(torch.equal(a, b) for a, b in zip(before, agent.actor.parameters()))  # untouched, finite
+
+
 def test_sac_smoke(tmp_path):
     run(train_cmd(tmp_path, "task=explore", "object=cube", "algo=sac", "debug=smoke", "algo.utd_ratio=0.25"))
     acc = EventAccumulator(str(tmp_path))

@@ -23,6 +23,22 @@ def _loss_terms(loss_td: TensorDictBase) -> dict[str, torch.Tensor]:
     return {k: v for k, v in loss_td.items() if k.startswith("loss_")}
 
 
+def _finite_step(grad_norm: torch.Tensor, *optimizers: torch.optim.Optimizer) -> bool:
+    """Step the optimizers unless the loss or a gradient is non-finite (then drop the gradients).
+
+    One NaN step would make every weight NaN and the policy's actions NaN for the rest of the run
+    (seen on rotate at ~570k frames); skipping keeps the weights finite, and the count is logged
+    as ``loss/skipped_updates``.
+    """
+    if torch.isfinite(grad_norm):
+        for opt in optimizers:
+            opt.step()
+        return True
+    for opt in optimizers:
+        opt.zero_grad()
+    return False
+
+
 class PPOAgent:
     """ClipPPOLoss with GAE advantages, several epochs of shuffled minibatches per batch."""
 
@@ -60,6 +76,7 @@ class PPOAgent:
                 group["lr"] = self.lr * max(1.0 - progress, 0.0)
         n_minibatches = max(1, math.ceil(batch.numel() / self.cfg.minibatch_size))
         sums: dict[str, float] = {}
+        skipped = 0
         for _ in range(self.cfg.epochs):
             for _ in range(n_minibatches):
                 out = self.loss(self.buffer.sample())
@@ -67,13 +84,16 @@ class PPOAgent:
                 total = sum(terms.values())
                 self.optimizer.zero_grad()
                 total.backward()
-                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
-                self.optimizer.step()
+                norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+                if not _finite_step(norm, self.optimizer):
+                    skipped += 1
+                    continue
                 for k, v in terms.items():
                     sums[k] = sums.get(k, 0.0) + v.item()
-        n = self.cfg.epochs * n_minibatches
+        n = max(1, self.cfg.epochs * n_minibatches - skipped)
         stats = {k.removeprefix("loss_"): v / n for k, v in sums.items()}
         stats["lr"] = self.optimizer.param_groups[0]["lr"]
+        stats["skipped_updates"] = float(skipped)
         return stats
 
 
@@ -118,7 +138,8 @@ class SACAgent:
             return {}
         n = max(1, int(batch.numel() * self.cfg.utd_ratio))
         sums: dict[str, float] = {}
-        optimizers = self.optimizers().values()
+        skipped = 0
+        optimizers = list(self.optimizers().values())
         for _ in range(n):
             out = self.loss(self.buffer.sample())
             terms = _loss_terms(out)
@@ -126,15 +147,16 @@ class SACAgent:
             for opt in optimizers:
                 opt.zero_grad()
             total.backward()
-            if self.cfg.max_grad_norm:
-                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
-            for opt in optimizers:
-                opt.step()
+            norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm or float("inf"))
+            if not _finite_step(norm, *optimizers):
+                skipped += 1
+                continue
             self.target_update.step()
             for k, v in terms.items():
                 sums[k] = sums.get(k, 0.0) + v.item()
-        stats = {k.removeprefix("loss_"): v / n for k, v in sums.items()}
+        stats = {k.removeprefix("loss_"): v / max(1, n - skipped) for k, v in sums.items()}
         stats["alpha"] = self.loss.log_alpha.exp().item()
+        stats["skipped_updates"] = float(skipped)
         return stats
 
 
