@@ -105,7 +105,7 @@ def plan_jobs(cfg: DictConfig, overrides: list[str] = ()) -> list[Job]:
     if unknown:
         raise ValueError(f"only={unknown}: {cfg.plan.name} has runs {list(plan.runs)}")
     jobs = []
-    for seed in range(int(cfg.seeds)):
+    for seed in seed_list(cfg.seeds):
         for run, run_overrides in plan.runs.items():
             if only and run not in only:
                 continue
@@ -162,6 +162,18 @@ def _equalize_frames(jobs: list[Job]) -> None:
             raise RuntimeError(f"no common frame count for {[j.run for j in group]} near {group[0].frames}")
         for job in group:
             job.frames = target
+
+
+def seed_list(seeds) -> list[int]:
+    """``seeds=4`` means seeds 0-3; ``seeds=[2,3]`` exactly those (two processes can then share an
+    experiment's seeds, each with its own cores: they never run the same job)."""
+    if isinstance(seeds, int) and not isinstance(seeds, bool) and seeds >= 1:
+        return list(range(seeds))
+    if OmegaConf.is_list(seeds) or isinstance(seeds, (list, tuple)):
+        values = list(seeds)
+        if values and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in values):
+            return sorted(set(values))
+    raise ValueError(f"seeds={seeds!r}: give a count (seeds=4 runs seeds 0-3) or a list of seeds >= 0 (seeds=[2,3])")
 
 
 def _composed_frames(overrides: list[str]) -> int:

@@ -12,6 +12,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchhand import keys
 from torchhand.atomic import write_json_atomic
+from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
 
 #: what each task's key metric means per episode
@@ -114,11 +115,13 @@ def _pm(s: dict) -> str:
 def write_eval(path: str | Path, object: str, entry: dict, **header) -> dict:
     """Merge ``entry`` as ``results[object]`` into the eval JSON at ``path`` (atomic rewrite).
 
-    Evaluations on other objects already in the file are kept.
+    Evaluations on other objects already in the file are kept. ``provenance`` records the versions,
+    torch thread count and commit of this evaluation (see :mod:`torchhand.provenance`).
     """
     path = Path(path)
     data = json.loads(path.read_text()) if path.is_file() else {}
     data.update(header)
+    data["provenance"] = provenance()
     data.setdefault("results", {})[object] = entry
     if not all(math.isfinite(v) for v in _numbers(entry)):
         raise ValueError(f"evaluation produced non-finite numbers: {entry}")

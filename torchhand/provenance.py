@@ -1,0 +1,57 @@
+"""What a result was computed with: versions, thread count, commit. Written into every eval.json.
+
+A rerun of the same command and seed reproduces a run bit for bit only with the same torch thread
+count (reductions are split differently across threads) and the same library versions; with
+anything else it reproduces only statistically. Recording them is what lets a reader tell which.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+import torch
+
+_PACKAGES = ("torch", "torchrl", "tensordict", "mujoco", "gymnasium-robotics", "numpy")
+
+
+def _version(package: str) -> str | None:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def git_commit(path: str | Path | None = None) -> dict:
+    """The commit of the torchhand checkout (``None`` for an installed wheel) and whether the tree
+    had uncommitted changes."""
+    root = Path(path) if path else Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+        if commit.returncode != 0:
+            return {"commit": None, "dirty": None}
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                                capture_output=True, text=True, timeout=10)
+        return {"commit": commit.stdout.strip(), "dirty": bool(status.stdout.strip())}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+
+
+def provenance() -> dict:
+    """Versions, threads and commit of this process, as plain JSON values.
+
+    Examples:
+        >>> p = provenance()
+        >>> p["torch_threads"] == torch.get_num_threads() and p["versions"]["torch"] is not None
+        True
+    """
+    return {
+        "versions": {name: _version(name) for name in _PACKAGES},
+        "python": platform.python_version(),
+        "torch_threads": torch.get_num_threads(),
+        "cpu_count": os.cpu_count(),
+        **git_commit(),
+    }
