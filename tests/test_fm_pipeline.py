@@ -85,6 +85,80 @@ def test_dataset_rows_metadata_and_loading(dataset):
     assert both.shape == (3000,)
 
 
+def _touch_and_pose_blocks(layout):
+    """Column slices of ``touch`` and ``object_pose`` in ``state``, from the dataset's layout."""
+    offsets, start = {}, 0
+    for key, width in layout:
+        offsets[key] = slice(start, start + width)
+        start += width
+    return offsets[keys.TOUCH], offsets[keys.OBJECT_POSE]
+
+
+def assert_rows_line_up(rows, layout, steps_per_segment):
+    """Within a hand's run of consecutive rows, row t+1's s_t holds what row t recorded as next:
+    ``next_touch[t] == touch block of state[t+1]`` and ``next_pose[t] == pose block of state[t+1]``
+    (exactly: both are copies of one observation). Rows are hand-major per collector batch:
+    ``steps_per_segment`` consecutive steps of one hand, then the next hand."""
+    touch, pose = _touch_and_pose_blocks(layout)
+    n = rows.shape[0]
+    t = torch.arange(n - 1)
+    same_hand = (t + 1) % steps_per_segment != 0
+    go_on = same_hand & ~rows[keys.DONE][:-1]
+    assert go_on.sum() > 0.8 * n  # enough pairs to mean something
+    state_next = rows[keys.STATE][1:][go_on]
+    torch.testing.assert_close(rows[keys.NEXT_TOUCH][:-1][go_on], state_next[:, touch], atol=0, rtol=0)
+    torch.testing.assert_close(rows[keys.NEXT_POSE][:-1][go_on], state_next[:, pose], atol=0, rtol=0)
+    # and next is really the step after: touch and pose change from s_t to s_t+1 on most rows
+    state_now = rows[keys.STATE][:-1][go_on]
+    moved = (rows[keys.NEXT_POSE][:-1][go_on] != state_now[:, pose]).any(-1).float().mean()
+    assert moved > 0.9, moved
+    assert (rows[keys.NEXT_TOUCH][:-1][go_on] != state_now[:, touch]).any(-1).float().mean() > 0.1
+    # after a done the next row of that hand starts a new episode
+    restart = same_hand & rows[keys.DONE][:-1]
+    assert (rows[keys.STEP_COUNT][1:][restart] == 0).all()
+
+
+def assert_state_is_raw(rows, layout):
+    """The stored s_t is the raw observation: touch readings >= 0, unit quaternions, and touch
+    and pose equal to the next_* entries of the previous step (checked by assert_rows_line_up).
+    A normalized state (mean 0, std 1 per entry) has negative touch and quaternions of any norm."""
+    touch, pose = _touch_and_pose_blocks(layout)
+    state = rows[keys.STATE]
+    assert state[:, touch].min() >= 0 and (state[:, touch] > 0).any()
+    torch.testing.assert_close(state[:, pose][:, 3:].norm(dim=-1), torch.ones(state.shape[0]), atol=1e-5, rtol=0)
+
+
+def test_dataset_rows_line_up_in_time(dataset):
+    rows, meta = load_transitions(dataset)
+    # the fixture records 800 frames per object on 8 hands in one collector batch: 100 steps each
+    assert_rows_line_up(rows, meta["layout"], steps_per_segment=100)
+    assert_state_is_raw(rows, meta["layout"])
+
+
+def test_early_stopping_keeps_the_best_epochs_weights(dataset, tmp_path):
+    """A run whose last epoch is not its best (patience 2, a learning rate too large to settle)
+    must save the best epoch's weights: the saved model's validation loss, recomputed here from its
+    own split, is the best in the history, not the last."""
+    from torchhand.objectives import ForwardModelLoss
+
+    cfg = compose_cfg("train_fm", "train_fm", f"dataset={dataset}", f"out_dir={tmp_path}", "latent_dim=4", "batch_size=64",
+                      "max_epochs=40", "patience=2", "lr=0.05", "progress=false", "tensorboard=false",
+                      "encoder_hidden=[32]", "decoder_hidden=[32]")
+    result = train_forward_model(cfg)
+    history = [h["val_loss"] for h in result["history"]]
+    assert result["stopped_early"] and result["best_epoch"] < len(history) - 1  # the case under test
+    assert result["best_epoch"] == min(range(len(history)), key=history.__getitem__)
+    fm, meta = load_forward_model(tmp_path / "forward_model.pt")
+    rows, _ = load_transitions(dataset)
+    val = rows[split_indices(rows.shape[0], test_fraction=cfg.test_fraction, val_fraction=cfg.val_fraction, seed=cfg.seed)["val"]]
+    with torch.no_grad():
+        out = ForwardModelLoss(fm, beta=cfg.beta)(val)
+    recomputed = sum(v for k, v in out.items() if k.startswith("loss_")).item()
+    assert recomputed == pytest.approx(min(history), rel=1e-4)
+    assert recomputed != pytest.approx(history[-1], rel=1e-3)
+    assert meta["epoch"] == result["best_epoch"]
+
+
 def test_missing_dataset_is_a_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="no transition dataset at .*recipes.collect"):
         load_transitions(tmp_path / "nope")
@@ -251,8 +325,13 @@ def test_fm_on_trains_with_the_default_model_and_critic_options(tmp_path):
         assert meta["obs_key"] == keys.LATENT and meta["fm"] == load_forward_model(DEFAULT_FM)[1]["id"]
         cfg = OmegaConf.create(meta["config"])
         assert cfg.fm.critic == critic
-        rows, _ = load_transitions(run_dir / "transitions")  # collect=true recorded the run's experience
+        rows, data_meta = load_transitions(run_dir / "transitions")  # collect=true recorded the run's experience
         assert rows.shape[0] == 2048
+        # the run normalizes the state it trains on (env.obs_norm); the dataset keeps the raw one.
+        # debug=smoke: batches of 1024 frames from 32 hands, 32 steps each
+        assert cfg.env.obs_norm and cfg.algo.frames_per_batch == 1024 and cfg.env.num_envs == 32
+        assert_state_is_raw(rows, data_meta["layout"])
+        assert_rows_line_up(rows, data_meta["layout"], steps_per_segment=32)
     # a trained checkpoint as the collecting policy (its own task, synergy, fm and obs norm)
     out = tmp_path / "from_checkpoint"
     cfg = compose_cfg("collection", "collect", f"out={out}", f"policy={tmp_path / 'latent' / 'checkpoints' / 'last.pt'}",
