@@ -31,3 +31,24 @@ def test_unbatched_and_batched_evaluation_agree_on_the_format():
     many = evaluate_policy(make_env("lift", "cube", num_envs=3, max_steps=8, seed=1), None, episodes=2, task="lift")
     assert one.keys() == many.keys() and one["episodes"] == many["episodes"] == 2
     assert one["episode_length"]["max"] <= 8 and many["episode_length"]["max"] <= 8
+
+
+def test_evaluation_is_deterministic_and_the_trained_policy_takes_its_mode():
+    """The same env seed gives the same numbers; the trained policy's numbers do not depend on
+    torch's generator (it acts on the mode of its distribution, no sampling), while the random
+    policy's do (a policy that sampled would make every evaluation a different number)."""
+    from torchhand.models import make_actor
+
+    def evaluate(torch_seed, policy):
+        env = make_env("lift", "egg", num_envs=4, max_steps=20, seed=3)
+        torch.manual_seed(torch_seed)
+        return evaluate_policy(env, policy, episodes=4, task="lift")
+
+    torch.manual_seed(0)
+    env = make_env("lift", "egg", num_envs=4, max_steps=20, seed=3)
+    actor = make_actor(keys.STATE, env.observation_spec[keys.STATE].shape[-1], env.action_spec)
+    with torch.no_grad():  # a wide distribution: sampling from it would move the hand far from the mode
+        actor.module[0].module[0][-1].bias[7:] = 3.0
+    first, again, other_torch_seed = evaluate(0, actor), evaluate(0, actor), evaluate(1, actor)
+    assert first == again == other_torch_seed
+    assert evaluate(0, None) == evaluate(0, None) != evaluate(1, None)

@@ -21,27 +21,41 @@ from torchhand.training import load_checkpoint
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _frames(checkpoint: Path) -> int:
+    """Frames of the checkpoint at ``checkpoint`` (0 while there is none)."""
+    return load_checkpoint(checkpoint)["meta"]["frames"] if checkpoint.is_file() else 0
+
+
 def test_sigkill_at_random_moments_leaves_everything_readable(tmp_path):
     overrides = ["task=lift", "object=cube", "debug=smoke", "total_frames=6144", "checkpoint_every=1024", "eval_episodes=1",
                  "collect=true", "algo.frames_per_batch=512"]
     last = tmp_path / "checkpoints" / "last.pt"
 
-    def resume():  # killed before the first checkpoint: start afresh
+    def resume():
         return ["resume=true"] if last.is_file() else []
 
     rng = random.Random(0)
+    killed_at = 0
     for _ in range(3):
         proc = subprocess.Popen(train_cmd(tmp_path, *overrides, *resume()), cwd=ROOT,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(rng.uniform(4.0, 14.0))  # start-up takes a few seconds: land anywhere in the run
+        # Wait for this run's own progress (a checkpoint past the last kill) however busy the
+        # machine is, then kill somewhere between two checkpoints: mid-batch, mid-write, anywhere.
+        deadline = time.time() + 600
+        while proc.poll() is None and time.time() < deadline and _frames(last) <= killed_at:
+            time.sleep(0.05)
+        time.sleep(rng.uniform(0.0, 1.0))
+        assert proc.poll() is None, "the run ended (or failed) before the kill: it must land mid-run"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
+        frames = _frames(last)
+        assert killed_at < frames < 6144, (killed_at, frames)  # it ran on from the last kill, and was cut short
+        killed_at = frames
         for path in sorted((tmp_path / "checkpoints").glob("*.pt")):
             load_checkpoint(path)  # every checkpoint on disk is whole (a leftover .tmp is never read)
         if chunk_dirs(tmp_path / "transitions"):
             load_transitions(tmp_path / "transitions")  # every completed chunk loads
-        if (tmp_path / "eval.json").is_file():
-            break
+        assert not (tmp_path / "eval.json").is_file()
     run(train_cmd(tmp_path, *overrides, *resume()))
     assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 6144
     assert json.loads((tmp_path / "eval.json").read_text())["frames"] == 6144

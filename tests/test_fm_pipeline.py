@@ -321,8 +321,14 @@ def test_fm_on_trains_with_the_default_model_and_critic_options(tmp_path):
         assert out.returncode == 0, out.stderr[-3000:]
         from torchhand.training import load_checkpoint
 
-        meta = load_checkpoint(run_dir / "checkpoints" / "last.pt")["meta"]
+        payload = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+        meta = payload["meta"]
         assert meta["obs_key"] == keys.LATENT and meta["fm"] == load_forward_model(DEFAULT_FM)[1]["id"]
+        # what train() built: the actor's first layer takes the 40-D code, the critic's its input
+        latent_dim = load_forward_model(DEFAULT_FM)[1]["hparams"]["latent_dim"]
+        first = lambda sd: next(v for k, v in sd.items() if k.endswith("weight"))  # noqa: E731
+        assert first(payload["modules"]["actor"]).shape[-1] == latent_dim
+        assert first(payload["modules"]["critic"]).shape[-1] == (latent_dim if critic == "latent" else 245)
         cfg = OmegaConf.create(meta["config"])
         assert cfg.fm.critic == critic
         rows, data_meta = load_transitions(run_dir / "transitions")  # collect=true recorded the run's experience

@@ -1,5 +1,6 @@
 """Videos: the renderer lights touch sites, and recipes.render writes an MP4 and a GIF offscreen."""
 
+import ctypes.util
 import os
 import subprocess
 import sys
@@ -14,16 +15,26 @@ from torchhand import make_env
 ROOT = Path(__file__).resolve().parents[1]
 
 
+#: MUJOCO_GL backend -> the shared library it loads (MuJoCo's own choice of names)
+GL_LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa", "glfw": "glfw"}
+
+
+def gl_library_present() -> bool:
+    """Whether the library of the configured offscreen backend is installed at all."""
+    name = GL_LIBRARIES.get(os.environ.get("MUJOCO_GL", "egl"))
+    return name is not None and ctypes.util.find_library(name) is not None
+
+
 @pytest.fixture(scope="module")
 def renderer():
     from torchhand.render import HandRenderer
 
     env = make_env("lift", "cube", seed=0)
     env.reset()
-    try:
-        r = HandRenderer(env, width=160, height=120)
-    except RuntimeError as err:  # .ci/run installs libegl1 / libgl1-mesa-dri; elsewhere say what is missing
-        pytest.skip(str(err))
+    if not gl_library_present():  # .ci/run installs libegl1 / libgl1-mesa-dri; elsewhere say what is missing
+        pytest.skip(f"no OpenGL library for MUJOCO_GL={os.environ.get('MUJOCO_GL', 'egl')}: install libegl1 and libgl1-mesa-dri")
+    # The library is there, so the renderer must work: any failure from here on is a failure.
+    r = HandRenderer(env, width=160, height=120)
     yield r
     r.close()
 

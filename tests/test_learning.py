@@ -1,0 +1,64 @@
+"""Training learns: a short PPO and a short SAC run change their weights and beat the random policy.
+
+The setting is lift on the egg (100-step episodes, ad hoc synergies, relative control), with the
+learning rate raised and the entropy bonus off so that a few minutes of CPU are enough; the task
+and its reward are the thesis's. Measured on the project's 2-core machine with these exact
+commands (64 evaluation episodes per policy, deterministic trained policy), share of steps off
+the palm, trained vs random:
+
+- PPO, 49,152 frames: seed 0 0.42 vs 0.035, seed 1 0.37 vs 0.065, seed 2 0.43 vs 0.04.
+- SAC, 24,576 frames: seed 0 0.29 vs 0.044, seed 1 0.31 vs 0.04, seed 2 0.24 vs 0.05.
+
+The margins asserted (trained >= random + 0.15 for PPO, + 0.1 for SAC, and a higher episode
+reward) are less than half of the smallest measured gap, and about 5 standard errors of a trained
+mean over 64 episodes (per-episode std ~0.26). A policy that never learned acts like the
+initialization (near-zero deltas, the egg stays on the palm: 0.0 off the palm). The runs are
+deterministic for a given seed and thread count, so the test is not flaky on one machine; the
+margin is what keeps it safe across machines.
+"""
+
+import json
+
+import pytest
+import torch
+
+from conftest import run, train_cmd
+from torchhand.training import load_checkpoint
+
+COMMON = ["task=lift", "object=egg", "debug=smoke", "eval_episodes=64", "logger=none", "torch_threads=1", "seed=0"]
+PPO = [*COMMON, "algo=ppo", "total_frames=49152", "checkpoint_every=24576", "algo.optimizer.lr=3e-3",
+       "algo.loss.entropy_coeff=0", "algo.minibatch_size=256"]
+SAC = [*COMMON, "algo=sac", "total_frames=24576", "checkpoint_every=12288", "algo.init_random_frames=2048",
+       "algo.utd_ratio=0.125", "algo.optimizer.lr=1e-3"]
+MARGIN = {"ppo": 0.15, "sac": 0.10}
+
+
+@pytest.fixture(scope="module", params=["ppo", "sac"])
+def learned(request, tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp(request.param)
+    run(train_cmd(run_dir, *(PPO if request.param == "ppo" else SAC)), timeout=900)
+    return request.param, run_dir
+
+
+def test_training_changes_every_network(learned):
+    """Between the middle and the end of the run every trained network moved: the optimizers step."""
+    algo, run_dir = learned
+    ckpts = sorted((run_dir / "checkpoints").glob("frames_*.pt"))
+    assert len(ckpts) == 2
+    middle, end = (load_checkpoint(p)["modules"] for p in ckpts)
+    if algo == "ppo":
+        trained = {"actor": middle["actor"], "critic": middle["critic"]}
+    else:  # the loss module holds both Q networks and log(alpha); the target nets follow them
+        trained = {"actor": middle["actor"], "loss": {k: v for k, v in middle["loss"].items() if "target" not in k}}
+    for module, state in trained.items():
+        for name, value in state.items():
+            assert not torch.equal(value, end[module][name]), (module, name)
+
+
+def test_trained_policy_beats_the_random_one(learned):
+    algo, run_dir = learned
+    result = json.loads((run_dir / "eval.json").read_text())["results"]["egg"]
+    trained, random = result["trained"], result["random"]
+    assert trained["episodes"] == random["episodes"] == 64
+    assert trained["metric"]["mean"] >= random["metric"]["mean"] + MARGIN[algo], (trained["metric"], random["metric"])
+    assert trained["episode_reward"]["mean"] > random["episode_reward"]["mean"]

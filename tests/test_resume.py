@@ -1,0 +1,126 @@
+"""Continuing from a checkpoint continues from its weights: ``resume=true``, ``checkpoint=`` and
+``init_from=`` load what was saved, shown on the evaluation and on the weights themselves."""
+
+import json
+import shutil
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from conftest import ROOT, run, train_cmd
+from torchhand import keys
+from torchhand.training import load_checkpoint
+from torchhand.training.agents import make_agent
+from torchhand.training.envs import env_from_cfg, policy_keys
+
+SMOKE = ["task=lift", "object=egg", "debug=smoke", "total_frames=2048", "eval_episodes=4", "algo.frames_per_batch=512"]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A short PPO run: its checkpoint, its end-of-training evaluation."""
+    run_dir = tmp_path_factory.mktemp("source")
+    run(train_cmd(run_dir, *SMOKE))
+    return run_dir
+
+
+def _trained_eval(run_dir):
+    return json.loads((run_dir / "eval.json").read_text())["results"]["egg"]["trained"]
+
+
+def _weights(checkpoint, module):
+    return load_checkpoint(checkpoint)["modules"][module]
+
+
+def test_training_moved_the_weights_away_from_their_initialization(trained, tmp_path):
+    """The premise of the tests below: the saved policy is not the one a fresh run starts from
+    (a fresh run of the same seed starts from the same initialization; with lr = 0 it stays there)."""
+    fresh = tmp_path / "fresh"
+    run(train_cmd(fresh, *SMOKE, "algo.optimizer.lr=0", "total_frames=512"))
+    moved = [not torch.equal(a, b) for a, b in zip(_weights(trained / "checkpoints" / "last.pt", "actor").values(),
+                                                    _weights(fresh / "checkpoints" / "last.pt", "actor").values())]
+    assert all(moved)
+    assert _trained_eval(fresh) != _trained_eval(trained)
+
+
+def test_resume_evaluates_the_saved_policy(trained, tmp_path):
+    """A run resumed at its final frame count trains no further: its evaluation must be the saved
+    policy's, number for number (same evaluation seed, same frozen obs normalization)."""
+    again = tmp_path / "resumed"
+    shutil.copytree(trained, again)
+    (again / "eval.json").unlink()
+    run(train_cmd(again, *SMOKE, "resume=true"))
+    assert _trained_eval(again) == _trained_eval(trained)
+    # checkpoint=PATH continues that checkpoint the same way (into its own run directory)
+    (again / "eval.json").unlink()
+    run(train_cmd(tmp_path / "unused", *SMOKE, f"checkpoint={again / 'checkpoints' / 'last.pt'}"))
+    assert _trained_eval(again) == _trained_eval(trained)
+
+
+def test_resume_continues_the_optimizer_and_the_weights(trained, tmp_path):
+    """Resumed with lr = 0 to a larger budget, the weights stay exactly the saved ones (a run that
+    ignored the checkpoint would hold its fresh initialization) and the frame count goes on."""
+    again = tmp_path / "resumed"
+    shutil.copytree(trained, again)
+    run(train_cmd(again, *SMOKE, "resume=true", "total_frames=3072", "algo.optimizer.lr=0"))
+    last = load_checkpoint(again / "checkpoints" / "last.pt")
+    assert last["meta"]["frames"] == 3072
+    saved = load_checkpoint(trained / "checkpoints" / "last.pt")
+    for module in ("actor", "critic"):
+        for name, value in saved["modules"][module].items():
+            assert torch.equal(last["modules"][module][name], value), (module, name)
+    # Adam's state came along too: its step count went on from the saved one
+    steps = lambda p: next(iter(p["optimizers"]["optimizer"]["state"].values()))["step"].item()  # noqa: E731
+    assert steps(last) > steps(saved) > 0
+
+
+def test_init_from_starts_from_the_saved_weights(trained, tmp_path):
+    """init_from= (a curriculum's next period) starts a new run from the saved policy: with lr = 0
+    its weights are exactly the source's; its optimizer starts afresh and its frames from 0."""
+    ckpt = trained / "checkpoints" / "last.pt"
+    new = tmp_path / "next"
+    run(train_cmd(new, *SMOKE, f"init_from={ckpt}", "object=pen", "total_frames=512", "algo.optimizer.lr=0"))
+    last = load_checkpoint(new / "checkpoints" / "last.pt")
+    assert last["meta"]["frames"] == 512 and last["meta"]["object"] == "pen"
+    saved = load_checkpoint(ckpt)
+    for module in ("actor", "critic"):
+        for name, value in saved["modules"][module].items():
+            assert torch.equal(last["modules"][module][name], value), (module, name)
+    steps = lambda p: next(iter(p["optimizers"]["optimizer"]["state"].values()))["step"].item()  # noqa: E731
+    assert steps(last) < steps(saved)  # a fresh optimizer: only this run's own steps
+
+
+# --- fm=on: what the actor and the critic read ------------------------------------------------
+def _compose(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose("config", overrides=["run_dir=/tmp/unused", "env.num_envs=2", *overrides])
+
+
+@pytest.mark.parametrize("critic", ["state", "latent"])
+def test_fm_on_feeds_the_latent_to_the_actor(critic):
+    cfg = _compose("task=lift", "object=egg", "fm=on", f"fm.critic={critic}")
+    env = env_from_cfg(cfg, seed=0)
+    agent = make_agent(cfg, env, *policy_keys(cfg))
+    assert agent.actor.in_keys == [keys.LATENT]
+    assert agent.critic.in_keys == [keys.LATENT if critic == "latent" else keys.STATE]
+    td = env.reset()
+    latent = td[keys.LATENT].clone().requires_grad_(True)
+    state = td[keys.STATE].clone().requires_grad_(True)
+    inputs = TensorDict({keys.LATENT: latent, keys.STATE: state}, batch_size=td.batch_size)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = agent.actor(inputs.clone())
+    (out["loc"].sum() + agent.critic(inputs.clone())["state_value"].sum()).backward()
+    # the gradient reaches the latent from the actor; the state only if the critic reads it
+    assert latent.grad is not None and latent.grad.abs().sum() > 0
+    if critic == "latent":
+        assert state.grad is None
+    else:
+        assert state.grad is not None and state.grad.abs().sum() > 0
+    # and the action depends on the latent only
+    moved = inputs.clone()
+    moved[keys.STATE] = moved[keys.STATE] + 5.0
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        assert torch.equal(agent.actor(inputs.clone())[keys.ACTION], agent.actor(moved)[keys.ACTION])
