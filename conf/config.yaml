@@ -16,6 +16,9 @@ seed: 0
 total_frames: ${task.total_frames}  # Table 4.3, per task
 device: cpu
 eval_episodes: 20                   # episodes per policy in the end-of-training evaluation
+eval_every: 0                       # frames between intermediate evaluations logged as eval/metric (0: none)
+eval_every_episodes: 32             # deterministic episodes per intermediate evaluation (one batch of hands)
+max_skipped_updates: 50             # that many non-finite updates in a row stop the run (0: never stop)
 eval:
   video: false                      # also render the trained policy: <run_dir>/videos + TensorBoard eval/video
   video_episodes: 1                 # (needs offscreen OpenGL: MUJOCO_GL=egl or osmesa, see recipes.render)

@@ -71,3 +71,53 @@ def test_forward_model_and_its_encoder():
     assert keys.PRED_TOUCH not in alone.keys()
     with pytest.raises(ValueError, match="latent_dim=0"):
         make_forward_model(245, 7, latent_dim=0)
+
+
+# --- torchhand's contact loss and the Table 4.6 metrics, hand-computed ---------------------------
+def test_contact_loss_terms_by_hand():
+    from torchhand.objectives.forward_model_loss import forward_model_contact_loss
+
+    touch = torch.tensor([[0.5, 0.0]])
+    logits = torch.zeros(1, 2)  # p = 0.5 on both sensors: BCE = log 2 each
+    log_touch = torch.tensor([[math.log(0.5) + 0.3, 5.0]])  # the inactive sensor's 5.0 must not count
+    half = math.radians(60) / 2  # a 60 degree turn, given unnormalized (x2): sin^2(30 deg) = 0.25
+    true_pose = pose((0.1, 0.2, 0.3))
+    pred_pose = pose((0.11, 0.22, 0.28), (2 * math.cos(half), 0.0, 0.0, 2 * math.sin(half)))
+    out = forward_model_contact_loss(logits, log_touch, touch, pred_pose, true_pose, pos_scale=torch.tensor([0.01, 0.02, 0.01]))
+    assert out["contact"].item() == pytest.approx(math.log(2), rel=1e-6)
+    assert out["log_touch"].item() == pytest.approx(0.09, rel=1e-5)
+    assert out["pos"].item() == pytest.approx((1 + 1 + 4) / 3, rel=1e-4)  # offsets over pos_scale, squared, mean
+    assert out["rot"].item() == pytest.approx(0.25, rel=1e-5)
+    assert out["loss"].item() == pytest.approx(math.log(2) + 0.09 + 2 + 10 * 0.25, rel=1e-5)
+    weighted = forward_model_contact_loss(logits, log_touch, touch, pred_pose, true_pose, pos_scale=0.01, rot_weight=3.0)
+    assert weighted["loss"].item() == pytest.approx(math.log(2) + 0.09 + (1 + 4 + 4) / 3 + 3 * 0.25, rel=1e-5)
+    # the log-touch term averages over active sensors, across the batch
+    two = forward_model_contact_loss(torch.zeros(2, 2), torch.zeros(2, 2), torch.tensor([[1.0, 0.0], [math.e, math.e]]),
+                                     pose().expand(2, 7), pose().expand(2, 7))
+    assert two["log_touch"].item() == pytest.approx((0 + 1 + 1) / 3, rel=1e-6)
+    with pytest.raises(ValueError, match="shapes differ"):
+        forward_model_contact_loss(torch.zeros(1, 3), log_touch, touch, pred_pose, true_pose)
+
+
+def test_table_4_6_metrics_by_hand():
+    from torchhand.objectives.forward_model_loss import forward_model_metrics
+
+    touch = torch.tensor([[0.3, 0.0, 0.5], [0.0, 0.0, 0.0]])
+    pred = torch.tensor([[0.0, 0.2, 0.5], [0.005, 0.0, 0.0]])
+    c = math.cos(math.pi / 4)
+    true_pose = torch.cat([pose(), pose()])
+    pred_pose = torch.cat([pose((0.003, 0.004, 0.0)), pose(quat=(-c, -c, 0.0, 0.0))])  # 5 mm; a 90 degree turn, as -q
+    m = forward_model_metrics(pred, touch, pred_pose, true_pose)
+    err = [math.sqrt(0.3**2 + 0.2**2), 0.005]
+    assert m["touch_error"] == pytest.approx(sum(err) / 2, rel=1e-5)
+    assert m["touch_error_std"] == pytest.approx(abs(err[0] - err[1]) / math.sqrt(2), rel=1e-4)  # unbiased, n = 2
+    assert m["touch_error_active"] == pytest.approx(0.3, rel=1e-5)  # sample 1 has no active sensor: left out
+    assert math.isnan(m["touch_error_active_std"])  # one sample: no spread
+    assert m["angle_deg"] == pytest.approx(45.0, rel=1e-4)
+    assert m["position_mm"] == pytest.approx(2.5, rel=1e-4)
+    # contact above 0.01: predicted on sensors (0,1), (0,2); active (0,0), (0,2): one hit of two each way
+    assert m["contact_precision"] == pytest.approx(0.5) and m["contact_recall"] == pytest.approx(0.5)
+    assert list(m)[:6] == ["touch_error", "touch_error_active", "angle_deg", "position_mm", "contact_precision", "contact_recall"]
+    nothing = forward_model_metrics(torch.zeros(1, 3), torch.zeros(1, 3), pose(), pose())
+    assert math.isnan(nothing["contact_precision"]) and math.isnan(nothing["contact_recall"])
+    assert math.isnan(nothing["touch_error_active"])

@@ -6,12 +6,12 @@ and its reward are the thesis's. Measured on the project's 2-core machine with t
 commands (64 evaluation episodes per policy, deterministic trained policy), share of steps off
 the palm, trained vs random:
 
-- PPO, 49,152 frames: seed 0 0.42 vs 0.035, seed 1 0.37 vs 0.065, seed 2 0.43 vs 0.04.
-- SAC, 24,576 frames: seed 0 0.29 vs 0.044, seed 1 0.31 vs 0.04, seed 2 0.24 vs 0.05.
+- PPO, 49,152 frames (~70 s): seed 0 0.42 vs 0.035, seed 1 0.37 vs 0.065, seed 2 0.52 vs 0.025.
+- SAC, 24,576 frames (~90 s): seed 0 0.29 vs 0.044, seed 1 0.215 vs 0.037, seed 2 0.34 vs 0.043.
 
-The margins asserted (trained >= random + 0.15 for PPO, + 0.1 for SAC, and a higher episode
-reward) are less than half of the smallest measured gap, and about 5 standard errors of a trained
-mean over 64 episodes (per-episode std ~0.26). A policy that never learned acts like the
+The margins asserted (trained >= random + 0.15 for PPO, + 0.08 for SAC, and a higher episode
+reward) are at most half of the smallest measured gap (0.30 and 0.18), and 3-4 standard errors
+of a trained mean over 64 episodes (per-episode std 0.22-0.29). A policy that never learned acts like the
 initialization (near-zero deltas, the egg stays on the palm: 0.0 off the palm). The runs are
 deterministic for a given seed and thread count, so the test is not flaky on one machine; the
 margin is what keeps it safe across machines.
@@ -30,7 +30,7 @@ PPO = [*COMMON, "algo=ppo", "total_frames=49152", "checkpoint_every=24576", "alg
        "algo.loss.entropy_coeff=0", "algo.minibatch_size=256"]
 SAC = [*COMMON, "algo=sac", "total_frames=24576", "checkpoint_every=12288", "algo.init_random_frames=2048",
        "algo.utd_ratio=0.125", "algo.optimizer.lr=1e-3"]
-MARGIN = {"ppo": 0.15, "sac": 0.10}
+MARGIN = {"ppo": 0.15, "sac": 0.08}
 
 
 @pytest.fixture(scope="module", params=["ppo", "sac"])

@@ -22,7 +22,7 @@ from torchrl.envs import EnvBase, GymWrapper, Transform
 
 from torchhand import keys
 from torchhand.envs.constants import OBJECTS, TOUCH_MODES
-from torchhand.envs.model import MAX_SPEED, HandModel, import_gymnasium_robotics
+from torchhand.envs.model import MAX_SPEED, HandModel, check_finite_action, import_gymnasium_robotics
 from torchhand.envs.reset import ResetOptions, reset_sim
 
 import_gymnasium_robotics()
@@ -117,6 +117,12 @@ class HandObservation(Transform):
         # float64, as the physics: both backends compute actuator_pos identically, then cast.
         self.register_buffer("_center", torch.as_tensor(hand.ctrl_center, dtype=torch.float64))
         self.register_buffer("_half", torch.as_tensor(hand.ctrl_half_range, dtype=torch.float64))
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        # Checked before gymnasium-robotics clips the action (which would turn an Inf into the
+        # bound): both backends refuse what the native one refuses.
+        check_finite_action(tensordict.get(keys.ACTION).detach().cpu().numpy())
+        return tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         obs = next_tensordict.get("observation").to(torch.float64)

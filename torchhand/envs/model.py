@@ -196,6 +196,28 @@ class HandModel:
         return self.object_rbound
 
 
+def check_finite_action(action: np.ndarray, key: str = "action") -> None:
+    """Refuse a NaN or infinite action before it reaches MuJoCo (which would turn every step of
+    that hand into a physics restart and fill MUJOCO_LOG.TXT): a ``ValueError`` naming the key and
+    the hands (batch indices) that sent it. ``action`` is ``[num_envs, nu]`` or ``[nu]``.
+
+    Examples:
+        >>> check_finite_action(np.zeros((2, 3)))
+        >>> check_finite_action(np.array([[0.0, 1.0], [np.nan, 0.0]]))
+        Traceback (most recent call last):
+        ...
+        ValueError: non-finite 'action' from hand(s) [1] (batch indices) of 2: the policy produced NaN or Inf. Check the health scalars (train/grad_norm, train/entropy, loss/skipped_updates) and the observations it was given; a checkpoint with non-finite weights cannot be used.
+    """
+    rows = np.asarray(action).reshape(-1, np.shape(action)[-1])
+    finite = np.isfinite(rows).all(-1)
+    if not finite.all():
+        raise ValueError(
+            f"non-finite {key!r} from hand(s) {np.flatnonzero(~finite).tolist()} (batch indices) of {len(rows)}: the policy "
+            f"produced NaN or Inf. Check the health scalars (train/grad_norm, train/entropy, loss/skipped_updates) and "
+            f"the observations it was given; a checkpoint with non-finite weights cannot be used."
+        )
+
+
 def settle(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray) -> None:
     """Hold ``ctrl`` (rad) for the gymnasium-robotics reset settle (10 env steps of 20 substeps)."""
     data.ctrl[:] = ctrl

@@ -24,7 +24,7 @@ from torchrl.envs import EnvBase
 
 from torchhand import keys
 from torchhand.envs.constants import TOUCH_MODES
-from torchhand.envs.model import MAX_SPEED, N_SETTLE_STEPS, N_SUBSTEPS, RESET_MIN_HEIGHT, hand_model
+from torchhand.envs.model import MAX_SPEED, N_SETTLE_STEPS, N_SUBSTEPS, RESET_MIN_HEIGHT, check_finite_action, hand_model
 from torchhand.envs.reset import ResetOptions, sample_starts
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -159,6 +159,7 @@ class NativeHandEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(keys.ACTION).detach().cpu().numpy().astype(np.float64).reshape(self.num_envs, -1)
+        check_finite_action(action, keys.ACTION)
         h = self.hand
         ctrl = np.clip(h.ctrl_center + np.clip(action, -1.0, 1.0) * h.ctrl_half_range, h.ctrl_low, h.ctrl_high)
         started_at = self.state[:, 0].copy()

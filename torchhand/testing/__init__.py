@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
-from torchrl.envs import EnvBase
+from torchrl.envs import EnvBase, Transform
 
 from torchhand import keys
 from torchhand.envs.model import HandModel, hand_model
@@ -92,3 +92,26 @@ class RecordingEnv(EnvBase):
 
     def _set_seed(self, seed: int | None) -> None:
         pass
+
+
+class NaNReward(Transform):
+    """Makes ``reward`` NaN from the ``after``-th step on (counted over calls, any batch): a
+    diverging run to test the health guard with.
+
+    Examples:
+        >>> from torchrl.envs import TransformedEnv
+        >>> env = TransformedEnv(RecordingEnv(), NaNReward(after=1))
+        >>> env.rollout(2)["next", "reward"].isnan().flatten().tolist()
+        [False, True]
+    """
+
+    def __init__(self, after: int = 0):
+        super().__init__(in_keys=[], out_keys=[])
+        self.after = int(after)
+        self.steps = 0
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        self.steps += 1
+        if self.steps > self.after:
+            next_tensordict.set(keys.REWARD, torch.full_like(next_tensordict.get(keys.REWARD), float("nan")))
+        return next_tensordict

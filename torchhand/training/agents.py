@@ -17,26 +17,23 @@ from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.objectives import ValueEstimators
 
 from torchhand.models import make_actor, make_qvalue, make_value
+from torchhand.training.health import UpdateGuard
 
 
 def _loss_terms(loss_td: TensorDictBase) -> dict[str, torch.Tensor]:
     return {k: v for k, v in loss_td.items() if k.startswith("loss_")}
 
 
-def _finite_step(grad_norm: torch.Tensor, *optimizers: torch.optim.Optimizer) -> bool:
-    """Step the optimizers unless the loss or a gradient is non-finite (then drop the gradients).
+def _health(sums: dict[str, float], out: TensorDictBase, grad_norm: torch.Tensor) -> None:
+    """Accumulate the update's health scalars: the gradient norm before clipping, and the policy
+    entropy where the loss reports it (both TorchRL losses do)."""
+    sums["grad_norm"] = sums.get("grad_norm", 0.0) + grad_norm.item()
+    if "entropy" in out.keys():
+        sums["entropy"] = sums.get("entropy", 0.0) + out.get("entropy").mean().item()
 
-    One NaN step would make every weight NaN and the policy's actions NaN for the rest of the run
-    (seen on rotate at ~570k frames); skipping keeps the weights finite, and the count is logged
-    as ``loss/skipped_updates``.
-    """
-    if torch.isfinite(grad_norm):
-        for opt in optimizers:
-            opt.step()
-        return True
-    for opt in optimizers:
-        opt.zero_grad()
-    return False
+
+def _averaged(sums: dict[str, float], n: int) -> dict[str, float]:
+    return {k.removeprefix("loss_"): v / max(1, n) for k, v in sums.items()}
 
 
 class PPOAgent:
@@ -55,6 +52,7 @@ class PPOAgent:
             sampler=SamplerWithoutReplacement(),
             batch_size=cfg.minibatch_size,
         )
+        self.guard = UpdateGuard()
 
     @property
     def policy(self):
@@ -84,14 +82,15 @@ class PPOAgent:
                 total = sum(terms.values())
                 self.optimizer.zero_grad()
                 total.backward()
-                norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
-                if not _finite_step(norm, self.optimizer):
+                norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)  # before clipping
+                if not self.guard.step(norm, self.optimizer):
                     skipped += 1
                     continue
                 for k, v in terms.items():
                     sums[k] = sums.get(k, 0.0) + v.item()
-        n = max(1, self.cfg.epochs * n_minibatches - skipped)
-        stats = {k.removeprefix("loss_"): v / n for k, v in sums.items()}
+                _health(sums, out, norm)
+        stats = _averaged(sums, self.cfg.epochs * n_minibatches - skipped)
+        stats["value_mean"] = batch.get("state_value").mean().item()  # the critic's V(s_t), written by GAE
         stats["lr"] = self.optimizer.param_groups[0]["lr"]
         stats["skipped_updates"] = float(skipped)
         return stats
@@ -113,6 +112,7 @@ class SACAgent:
         self.optimizer_critic = make_opt(list(self.loss.qvalue_network_params.flatten_keys().values()))
         self.optimizer_alpha = make_opt([self.loss.log_alpha])
         self.buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+        self.guard = UpdateGuard()
 
     @property
     def policy(self):
@@ -148,13 +148,18 @@ class SACAgent:
                 opt.zero_grad()
             total.backward()
             norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm or float("inf"))
-            if not _finite_step(norm, *optimizers):
+            if not self.guard.step(norm, *optimizers):
                 skipped += 1
                 continue
             self.target_update.step()
             for k, v in terms.items():
                 sums[k] = sums.get(k, 0.0) + v.item()
-        stats = {k.removeprefix("loss_"): v / max(1, n - skipped) for k, v in sums.items()}
+            _health(sums, out, norm)
+            # the actor loss is mean(alpha * log pi - min Q) and entropy = -mean(log pi) on the same
+            # sample, so the mean of min Q over the batch's policy actions comes for free
+            q = -(out.get("loss_actor") + out.get("alpha") * out.get("entropy"))
+            sums["value_mean"] = sums.get("value_mean", 0.0) + q.mean().item()
+        stats = _averaged(sums, n - skipped)
         stats["alpha"] = self.loss.log_alpha.exp().item()
         stats["skipped_updates"] = float(skipped)
         return stats

@@ -23,6 +23,7 @@ from torchhand.training.checkpoint import check_compatible, load_checkpoint, sav
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
 from torchhand.training.evaluate import evaluate_policy, format_table, trained_vs_random, write_eval
+from torchhand.training.health import action_saturation, is_finite_state
 from torchhand.training.logging import RunLogger
 from torchhand.transforms import state_layout_of
 
@@ -151,8 +152,18 @@ def _resolve_start(cfg) -> tuple[Run, Path | None]:
     return run, None
 
 
-def train(cfg: DictConfig) -> dict:
-    """Train the configured agent; return the final metrics (``eval/...`` and ``train/...``)."""
+def train(cfg: DictConfig, *, on_eval=None) -> dict:
+    """Train the configured agent; return the final metrics (``eval/...`` and ``train/...``).
+
+    Every ``eval_every`` frames (0: never) the deterministic policy plays ``eval_every_episodes``
+    episodes on a batch of hands seeded apart from training; the mean of the task's metric is
+    logged as ``eval/metric`` and passed to ``on_eval(frames, metric)`` (a tuner reports and prunes
+    there: an exception it raises ends the run cleanly and propagates).
+
+    Raises:
+        TrainingDiverged: ``max_skipped_updates`` updates in a row were non-finite; the last good
+            checkpoint is kept and named in the message.
+    """
     if cfg.algo.name not in AGENTS:  # before fit_budget, which sizes batches per algo
         raise ValueError(f"unknown algo {cfg.algo.name!r}; choose one of: {', '.join(map(repr, AGENTS))}")
     cfg, notes = fit_budget(cfg)
@@ -181,6 +192,9 @@ def train(cfg: DictConfig) -> dict:
         logger.text("config", OmegaConf.to_yaml(cfg))
     metric_key = TASKS[task].metric_key
     last_ckpt = frames
+    last_good = str(run.last) if resume_from else None
+    eval_every = int(cfg.get("eval_every") or 0)
+    next_eval = (frames // eval_every + 1) * eval_every if eval_every else None
     stats: dict[str, float] = {}
     start_time = time.perf_counter()
     collect_time = update_time = 0.0
@@ -189,45 +203,61 @@ def train(cfg: DictConfig) -> dict:
     if frames < total:
         collector = make_collector(cfg, env, agent.policy, total - frames, frames)
         bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
-        _torch_threads(cfg, collecting=True)
-        t0 = time.perf_counter()
-        for i, batch in enumerate(collector):
-            t1 = time.perf_counter()
-            _torch_threads(cfg, collecting=False)
-            frames += batch.numel()
-            losses = agent.update(batch, progress=frames / total, frames=frames)
-            t2 = time.perf_counter()
-            collector.update_policy_weights_()
-            collect_time += t1 - t0
-            update_time += t2 - t1
-            stats.update(batch_stats(batch, task))
-            sim_resets += int(batch["next", keys.SIM_RESET].sum())
-            stats["perf/sim_resets"] = sim_resets  # hands restarted after an unstable step, this run
-            if writer is not None:
-                writer.add(transitions_from_batch(batch, writer.layout, object=cfg.object.name, task_id=writer.task_id(task)))
-            fps = batch.numel() / max(t2 - t0, 1e-9)
-            if i % cfg.log_every == 0:
-                logger.scalars(
-                    {**stats, **{f"loss/{k}": v for k, v in losses.items()}, "perf/fps": fps,
-                     "perf/collect_s": t1 - t0, "perf/update_s": t2 - t1},
-                    frames,
-                )
-            if frames - last_ckpt >= cfg.checkpoint_every or frames >= total:
-                snapshot = _payload(cfg, agent, env, frames)
-                save_checkpoint(run.checkpoints / f"frames_{frames:09d}.pt", snapshot)
-                save_checkpoint(run.last, snapshot)
-                last_ckpt = frames
-            bar.update(batch.numel())
-            bar.set_postfix(
-                fps=f"{fps:.0f}",
-                reward=f"{stats.get('train/episode_reward', float('nan')):.2f}",
-                **{metric_key: f"{stats.get(f'train/{metric_key}', float('nan')):.3g}"},
-            )
+        try:
             _torch_threads(cfg, collecting=True)
             t0 = time.perf_counter()
-        bar.close()
-        _torch_threads(cfg, collecting=False)
-        collector.shutdown()
+            for i, batch in enumerate(collector):
+                t1 = time.perf_counter()
+                _torch_threads(cfg, collecting=False)
+                frames += batch.numel()
+                losses = agent.update(batch, progress=frames / total, frames=frames)
+                t2 = time.perf_counter()
+                collector.update_policy_weights_()
+                collect_time += t1 - t0
+                update_time += t2 - t1
+                stats.update(batch_stats(batch, task))
+                # health (training/health.py): what to look at when a run goes wrong
+                stats.update({f"train/{k}": losses.pop(k) for k in ("entropy", "grad_norm", "value_mean") if k in losses})
+                stats["train/action_saturation"] = action_saturation(batch)
+                sim_resets += int(batch["next", keys.SIM_RESET].sum())
+                stats["perf/sim_resets"] = sim_resets  # hands restarted after an unstable step, this run
+                if writer is not None:
+                    writer.add(transitions_from_batch(batch, writer.layout, object=cfg.object.name, task_id=writer.task_id(task)))
+                fps = batch.numel() / max(t2 - t0, 1e-9)
+                evaluated = {}
+                if next_eval is not None and (frames >= next_eval or frames >= total):
+                    evaluated["eval/metric"] = _intermediate_eval(cfg, agent.policy, env)
+                    next_eval = (frames // eval_every + 1) * eval_every
+                    logger.scalars(evaluated, frames)  # at its own frame count, whatever log_every says
+                    if on_eval is not None:
+                        on_eval(frames, evaluated["eval/metric"])
+                if i % cfg.log_every == 0:
+                    logger.scalars(
+                        {**stats, **{f"loss/{k}": v for k, v in losses.items()}, "perf/fps": fps,
+                         "perf/collect_s": t1 - t0, "perf/update_s": t2 - t1},
+                        frames,
+                    )
+                if frames - last_ckpt >= cfg.checkpoint_every or frames >= total:
+                    last_good = _checkpoint(cfg, run, agent, env, frames) or last_good
+                    last_ckpt = frames
+                agent.guard.check(cfg.get("max_skipped_updates", 50), last_good)
+                bar.update(batch.numel())
+                bar.set_postfix(
+                    fps=f"{fps:.0f}",
+                    reward=f"{stats.get('train/episode_reward', float('nan')):.2f}",
+                    **{metric_key: f"{stats.get(f'train/{metric_key}', float('nan')):.3g}"},
+                )
+                _torch_threads(cfg, collecting=True)
+                t0 = time.perf_counter()
+        except BaseException:  # a divergence, a pruned trial, Ctrl-C: the recorded data and logs are closed
+            if writer is not None:
+                writer.close()
+            logger.close()
+            raise
+        finally:
+            bar.close()
+            _torch_threads(cfg, collecting=False)
+            collector.shutdown()
     if writer is not None:
         writer.close()
     elapsed = time.perf_counter() - start_time
@@ -241,11 +271,34 @@ def train(cfg: DictConfig) -> dict:
     for policy_name, res in results.items():
         final[f"eval/{policy_name}/{metric_key}_mean"] = res["metric"]["mean"]
         final[f"eval/{policy_name}/episode_reward_mean"] = res["episode_reward"]["mean"]
-    logger.scalars({k: v for k, v in final.items() if k.startswith("eval/")}, frames)
-    logger.hparams(cfg, {k: v for k, v in final.items() if k.startswith("eval/")})
+    evaluation = {k: v for k, v in final.items() if k.startswith(("eval/trained/", "eval/random/"))}
+    logger.scalars(evaluation, frames)
+    logger.hparams(cfg, evaluation)
     logger.close()
     _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results)
     return final
+
+
+def _checkpoint(cfg, run, agent, env, frames: int) -> str | None:
+    """Write the periodic checkpoint and ``last.pt``; return the path, or ``None`` (and keep the
+    previous ones) when a weight or a normalization statistic is not finite."""
+    import warnings
+
+    snapshot = _payload(cfg, agent, env, frames)
+    if not is_finite_state(snapshot["modules"]):
+        warnings.warn(f"frames {frames}: non-finite weights or statistics; the checkpoint is not written and "
+                      f"{run.last} keeps the last good one", stacklevel=2)
+        return None
+    save_checkpoint(run.checkpoints / f"frames_{frames:09d}.pt", snapshot)
+    save_checkpoint(run.last, snapshot)
+    return str(run.last)
+
+
+def _intermediate_eval(cfg, policy, train_env) -> float:
+    """Mean of the task's metric over ``eval_every_episodes`` deterministic episodes (``eval/metric``)."""
+    episodes = int(cfg.get("eval_every_episodes") or 32)
+    env = eval_env(cfg, train_env, episodes=episodes)
+    return evaluate_policy(env, policy, episodes, cfg.task.name)["metric"]["mean"]
 
 
 def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:

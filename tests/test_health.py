@@ -1,0 +1,117 @@
+"""Training health: the scalars every run logs, the stop after non-finite updates that keeps the
+last good checkpoint, and the base env's refusal of a non-finite action."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from conftest import ALL_OBJECTS, ROOT
+from torchhand import make_base_env, make_env
+from torchhand.testing import NaNReward
+from torchhand.training import load_checkpoint, train
+from torchhand.training.health import HEALTH_SCALARS, TrainingDiverged, is_finite_state
+
+train_module = __import__("torchhand.training.train", fromlist=["env_from_cfg"])  # the module, not the function
+
+
+def compose_cfg(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_health_scalars_are_logged_every_batch(algo, tmp_path):
+    extra = ["algo.init_random_frames=1024", "algo.utd_ratio=0.02"] if algo == "sac" else []
+    cfg = compose_cfg(f"algo={algo}", "task=lift", "object=egg", "debug=smoke", "total_frames=3072", "eval_episodes=1",
+                      f"run_dir={tmp_path}", "eval_every=1024", "eval_every_episodes=2", *extra)
+    train(cfg)
+    acc = EventAccumulator(str(tmp_path))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert set(HEALTH_SCALARS) <= tags, sorted(tags)
+    updating = 2 if algo == "sac" else 3  # SAC's first batch is its warm-up
+    for name in HEALTH_SCALARS:
+        values = [e.value for e in acc.Scalars(name)]
+        assert len(values) >= updating and all(math.isfinite(v) for v in values), name
+    assert all(0 <= e.value <= 1 for e in acc.Scalars("train/action_saturation"))
+    assert all(e.value > 0 for e in acc.Scalars("train/grad_norm"))
+    # the intermediate evaluation: at the first batch past every 1024 frames, and at the end
+    steps = [e.step for e in acc.Scalars("eval/metric")]
+    assert len(steps) == 3 and steps[-1] == 3072 and all(s >= 1024 * (i + 1) for i, s in enumerate(steps)), steps
+    assert all(0 <= e.value <= 1 for e in acc.Scalars("eval/metric"))  # lift: the share of steps off the palm
+
+
+def test_non_finite_updates_stop_the_run_and_keep_the_last_good_checkpoint(tmp_path, monkeypatch):
+    """The reward turns NaN after the first two batches: every update from then on is skipped
+    (weights stay finite), max_skipped_updates=30 of them in a row stop the run with the message,
+    and last.pt holds finite weights, the ones from before the NaN."""
+    build = train_module.env_from_cfg
+
+    def poisoned(cfg, **kwargs):
+        env = build(cfg, **kwargs)
+        env.append_transform(NaNReward(after=2 * 16))  # 2 batches of 512 frames on 32 hands = 32 steps
+        return env
+
+    monkeypatch.setattr(train_module, "env_from_cfg", poisoned)
+    cfg = compose_cfg("task=lift", "object=egg", "debug=smoke", "total_frames=8192", "checkpoint_every=1024",
+                      "algo.frames_per_batch=512", "max_skipped_updates=30", f"run_dir={tmp_path}", "logger=none")
+    with pytest.raises(TrainingDiverged, match=r"(?s)last 30 updates had a non-finite.*last good checkpoint is .*last\.pt"
+                                               r".*train/grad_norm.*loss/skipped_updates"):
+        train(cfg)
+    payload = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    # PPO smoke: 10 updates per 512-frame batch, so the third NaN batch (2560 frames) stops it;
+    # the weights saved after the NaN began are the ones from before it (every update skipped)
+    assert payload["meta"]["frames"] == 2048 and is_finite_state(payload["modules"])
+    before = load_checkpoint(tmp_path / "checkpoints" / "frames_000001024.pt")["modules"]["actor"]
+    assert all(torch.equal(v, payload["modules"]["actor"][k]) for k, v in before.items())
+    assert not (tmp_path / "eval.json").exists()
+    # a checkpoint with a non-finite weight is never written over a good one
+    agent = train_module.make_agent(cfg, env := build(cfg, seed=0), *train_module.policy_keys(cfg))
+    with torch.no_grad():
+        next(agent.actor.parameters())[0, 0] = float("nan")
+    with pytest.warns(UserWarning, match="non-finite weights"):
+        assert train_module._checkpoint(cfg, train_module.Run(tmp_path), agent, env, 99_999) is None
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 2048
+    assert not (tmp_path / "checkpoints" / "frames_000099999.pt").exists()
+
+
+def test_max_skipped_updates_zero_goes_on(tmp_path, monkeypatch):
+    build = train_module.env_from_cfg
+    monkeypatch.setattr(train_module, "env_from_cfg", lambda cfg, **kw: _with_nan(build(cfg, **kw)))
+    cfg = compose_cfg("task=lift", "object=egg", "debug=smoke", "total_frames=2048", "algo.frames_per_batch=512",
+                      "max_skipped_updates=0", f"run_dir={tmp_path}", "logger=none", "eval_episodes=1")
+    out = train(cfg)
+    assert out["frames"] == 2048
+
+
+def _with_nan(env):
+    env.append_transform(NaNReward(after=16))
+    return env
+
+
+@pytest.mark.parametrize("backend", ["native", "gym"])
+def test_a_non_finite_action_is_refused_naming_the_hands(backend):
+    env = make_env("lift", ALL_OBJECTS[0], backend=backend, num_envs=3 if backend == "native" else None, seed=0)
+    td = env.reset()
+    td["action"] = torch.zeros(env.action_spec.shape)
+    if backend == "native":
+        td["action"][1, 0] = float("nan")
+        td["action"][2, 3] = float("nan")  # (an infinite policy action is clipped to the bound by DeltaActionClip)
+        match = r"non-finite 'action' from hand\(s\) \[1, 2\] \(batch indices\) of 3"
+    else:
+        td["action"][0] = float("nan")
+        match = r"non-finite 'action' from hand\(s\) \[0\]"
+    with pytest.raises(ValueError, match=match):
+        env.step(td)
+    td["action"] = torch.zeros(env.action_spec.shape)  # and the env goes on with finite ones
+    assert np.isfinite(env.step(td)["next", "state"].numpy()).all()
+    base = make_base_env(ALL_OBJECTS[0], backend=backend, seed=0)  # the base env itself, an infinite target
+    td = base.reset()
+    td["action"] = torch.zeros(20)
+    td["action"][5] = float("inf")
+    with pytest.raises(ValueError, match=r"non-finite 'action' from hand\(s\) \[0\]"):
+        base.step(td)
