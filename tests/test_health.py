@@ -115,3 +115,73 @@ def test_a_non_finite_action_is_refused_naming_the_hands(backend):
     td["action"][5] = float("inf")
     with pytest.raises(ValueError, match=r"non-finite 'action' from hand\(s\) \[0\]"):
         base.step(td)
+
+
+# --- the cause of the NaN: the PPO importance ratio overflows at saturated actions ---------------
+def _saturated_batch(n=512, seed=0):
+    """A policy whose pre-tanh mean sits far past the squashing limit (as a policy that pushes its
+    actions into the bounds for long does), its sampled actions and their log-probabilities, then
+    the same policy after a small update of that mean: the situation of a PPO minibatch."""
+    from tensordict import TensorDict
+    from torchrl.data import Bounded
+
+    from torchhand.models import make_actor, make_value
+
+    torch.manual_seed(seed)
+    spec = Bounded(-1.0, 1.0, shape=(7,))
+    actor, critic = make_actor("state", 8, spec), make_value("state", 8)
+    last = actor.module[0].module[0][-1]  # the MLP's output layer: 7 locs, then 7 scale parameters
+    with torch.no_grad():
+        last.weight.mul_(0.01)
+        last.bias[:7] = 12.0  # tanh(12) rounds to 1: every action at TorchRL's clamp, 1 - 1e-6
+        last.bias[7:] = -1.0  # scale ~0.3
+        batch = TensorDict({"state": torch.randn(n, 8)}, [n])
+        actor(batch)
+        batch["advantage"] = torch.randn(n, 1)
+        batch["value_target"] = torch.randn(n, 1)
+        last.bias[:7] = 10.0  # one update moved the mean by 2 (pre-tanh units)
+    return actor, critic, batch
+
+
+def test_saturated_actions_overflow_torchrls_ratio_and_the_bound_keeps_it_finite():
+    from torchrl.objectives import ClipPPOLoss
+
+    from torchhand.objectives import BoundedRatioPPOLoss
+
+    actor, critic, batch = _saturated_batch()
+    assert (batch["action"].abs() > 0.99).all() and torch.isfinite(batch["action_log_prob"]).all()
+    # the log-ratio a PPO step sees: tens of nats per entry, well past float32's exp limit (88.7)
+    dist = actor.get_dist(batch.clone())
+    log_ratio = dist.log_prob(batch["action"]) - batch["action_log_prob"]
+    assert log_ratio.abs().max() > 88.7
+
+    kwargs = dict(clip_epsilon=0.2, entropy_coeff=0.0, critic_coeff=0.25, loss_critic_type="l2", normalize_advantage=True)
+    plain = ClipPPOLoss(actor, critic, **kwargs)(batch.clone())
+    assert not torch.isfinite(plain["loss_objective"]), plain["loss_objective"]  # what the rotate run hit
+
+    loss = BoundedRatioPPOLoss(actor, critic, log_ratio_bound=20.0, **kwargs)
+    out = loss(batch.clone())
+    total = out["loss_objective"] + out["loss_critic"]
+    assert torch.isfinite(total)
+    total.backward()
+    assert all(torch.isfinite(p.grad).all() for p in loss.parameters() if p.grad is not None)
+
+
+def test_the_bound_changes_nothing_where_the_ratio_is_sane():
+    from torchrl.objectives import ClipPPOLoss
+
+    from torchhand.objectives import BoundedRatioPPOLoss
+
+    actor, critic, batch = _saturated_batch()
+    with torch.no_grad():  # an unsaturated policy, a small update
+        last = actor.module[0].module[0][-1]
+        last.bias[:7] = 0.0
+        actor(batch)
+        last.bias[:7] = 0.05
+    kwargs = dict(clip_epsilon=0.2, entropy_coeff=0.1, critic_coeff=0.25, loss_critic_type="l2")
+    a = ClipPPOLoss(actor, critic, **kwargs)(batch.clone())
+    b = BoundedRatioPPOLoss(actor, critic, **kwargs)(batch.clone())
+    for key in ("loss_objective", "loss_critic", "clip_fraction"):
+        assert torch.equal(a[key], b[key]), key
+    with pytest.raises(ValueError, match="log_ratio_bound=0"):
+        BoundedRatioPPOLoss(actor, critic, log_ratio_bound=0, **kwargs)

@@ -15,8 +15,11 @@ gae:
   lmbda: 0.95
   average_gae: false
 loss:
-  _target_: torchrl.objectives.ClipPPOLoss
+  # torchrl's ClipPPOLoss, its log importance ratio bounded to +-20 before exp: without the bound
+  # saturated tanh actions overflow it to inf and the loss to NaN (torchhand/objectives/ppo.py)
+  _target_: torchhand.objectives.BoundedRatioPPOLoss
   _partial_: true
+  log_ratio_bound: 20.0
   clip_epsilon: 0.2
   entropy_coeff: 0.1               # Table 4.1; set explicitly (torchrl 0.15 has no safe default)
   critic_coeff: 0.25

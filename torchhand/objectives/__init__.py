@@ -1,4 +1,5 @@
-"""Losses: the thesis's forward-model loss (eqs. 3.8-3.10), torchhand's contact loss, metrics."""
+"""Losses: the thesis's forward-model loss (eqs. 3.8-3.10), torchhand's contact loss, metrics;
+PPO's clipped loss with a bounded importance ratio."""
 
 from torchhand.objectives.forward_model import LOSSES, ForwardModelLoss
 from torchhand.objectives.forward_model_loss import (
@@ -7,8 +8,10 @@ from torchhand.objectives.forward_model_loss import (
     forward_model_loss,
     forward_model_metrics,
 )
+from torchhand.objectives.ppo import BoundedRatioPPOLoss
 
 __all__ = [
+    "BoundedRatioPPOLoss",
     "CONTACT_THRESHOLD",
     "LOSSES",
     "ForwardModelLoss",

@@ -25,11 +25,12 @@ def _loss_terms(loss_td: TensorDictBase) -> dict[str, torch.Tensor]:
 
 
 def _health(sums: dict[str, float], out: TensorDictBase, grad_norm: torch.Tensor) -> None:
-    """Accumulate the update's health scalars: the gradient norm before clipping, and the policy
-    entropy where the loss reports it (both TorchRL losses do)."""
-    sums["grad_norm"] = sums.get("grad_norm", 0.0) + grad_norm.item()
+    """Accumulate the update's health scalars (``health/<name>``, logged as ``train/<name>``): the
+    gradient norm before clipping, and the policy entropy where the loss reports it (both TorchRL
+    losses do; not ``loss_entropy``, the weighted bonus, which stays a loss term)."""
+    sums["health/grad_norm"] = sums.get("health/grad_norm", 0.0) + grad_norm.item()
     if "entropy" in out.keys():
-        sums["entropy"] = sums.get("entropy", 0.0) + out.get("entropy").mean().item()
+        sums["health/entropy"] = sums.get("health/entropy", 0.0) + out.get("entropy").mean().item()
 
 
 def _averaged(sums: dict[str, float], n: int) -> dict[str, float]:
@@ -90,7 +91,7 @@ class PPOAgent:
                     sums[k] = sums.get(k, 0.0) + v.item()
                 _health(sums, out, norm)
         stats = _averaged(sums, self.cfg.epochs * n_minibatches - skipped)
-        stats["value_mean"] = batch.get("state_value").mean().item()  # the critic's V(s_t), written by GAE
+        stats["health/value_mean"] = batch.get("state_value").mean().item()  # the critic's V(s_t), written by GAE
         stats["lr"] = self.optimizer.param_groups[0]["lr"]
         stats["skipped_updates"] = float(skipped)
         return stats
@@ -158,7 +159,7 @@ class SACAgent:
             # the actor loss is mean(alpha * log pi - min Q) and entropy = -mean(log pi) on the same
             # sample, so the mean of min Q over the batch's policy actions comes for free
             q = -(out.get("loss_actor") + out.get("alpha") * out.get("entropy"))
-            sums["value_mean"] = sums.get("value_mean", 0.0) + q.mean().item()
+            sums["health/value_mean"] = sums.get("health/value_mean", 0.0) + q.mean().item()
         stats = _averaged(sums, n - skipped)
         stats["alpha"] = self.loss.log_alpha.exp().item()
         stats["skipped_updates"] = float(skipped)

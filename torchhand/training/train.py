@@ -217,7 +217,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
                 update_time += t2 - t1
                 stats.update(batch_stats(batch, task))
                 # health (training/health.py): what to look at when a run goes wrong
-                stats.update({f"train/{k}": losses.pop(k) for k in ("entropy", "grad_norm", "value_mean") if k in losses})
+                stats.update({f"train/{k.removeprefix('health/')}": losses.pop(k) for k in list(losses) if k.startswith("health/")})
                 stats["train/action_saturation"] = action_saturation(batch)
                 sim_resets += int(batch["next", keys.SIM_RESET].sum())
                 stats["perf/sim_resets"] = sim_resets  # hands restarted after an unstable step, this run
