@@ -9,6 +9,7 @@ defaults:
   - env: default
   - logger: tensorboard
   - experiment: null   # thesis experiments (conf/experiment/*.yaml)
+  - tune: null         # recipes.tune: an Optuna study (conf/tune/*.yaml)
   - debug: null        # debug=smoke shrinks everything for tests and quick looks
   - override hydra/launcher: basic
 
@@ -34,6 +35,9 @@ collector:                          # where experience is collected (docs/scalin
   num_workers: 1                    # > 1: that many worker processes, each with its own batch of hands
   backend: process                  # process (this machine) or ray (a Ray cluster)
 torch_threads: null                 # for updates; null = every core (collection on native: 1)
+
+# recipes.tune only (conf/tune/*.yaml; docs/tuning.md)
+tune_dir: tune                      # <tune_dir>/<study>/study.db, trial_<k>/, best.yaml
 
 # recipes.experiment only (conf/experiment/*.yaml; docs/experiments.md)
 budget: paper                       # paper (the thesis's frame counts), short (a tenth), smoke (tests)

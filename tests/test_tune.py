@@ -1,0 +1,112 @@
+"""recipes.tune: Optuna trials through train(cfg), pruning on eval/metric, a SQLite study that a
+killed process resumes, and bad search spaces refused before the first trial."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import optuna
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+from optuna.trial import TrialState
+
+from conftest import ROOT
+from torchhand.experiments.tune import SearchSpaceError, run_study, validate_space
+
+
+def compose_tune(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose("config", overrides=["tune=smoke", "run_dir=/tmp/unused", *overrides])
+
+
+def trials(tune_dir, name="smoke"):
+    storage = f"sqlite:///{tune_dir / name / 'study.db'}"
+    return optuna.load_study(study_name=name, storage=storage).get_trials(deepcopy=False)
+
+
+def test_a_killed_study_resumes_to_its_trial_count_in_the_same_database(tmp_path):
+    cmd = [sys.executable, "-m", "recipes.tune", "tune=smoke", f"tune_dir={tmp_path}", f"hydra.run.dir={tmp_path / 'h'}"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    db = tmp_path / "smoke" / "study.db"
+    deadline = time.time() + 600
+    # kill during trial 1: trial 0 complete, trial 1 running
+    while time.time() < deadline and proc.poll() is None:
+        if db.exists():
+            try:
+                states = [t.state for t in trials(tmp_path)]
+            except Exception:  # the database is being created
+                states = []
+            if states.count(TrialState.COMPLETE) == 1 and TrialState.RUNNING in states:
+                break
+        time.sleep(0.2)
+    assert proc.poll() is None, "the study ended before the kill"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "1 trial(s) of a killed process marked failed" in out.stdout
+    states = [t.state for t in trials(tmp_path)]
+    assert states.count(TrialState.COMPLETE) + states.count(TrialState.PRUNED) == 3
+    assert states.count(TrialState.FAIL) == 1 and TrialState.RUNNING not in states  # the killed trial 1
+    best = yaml.safe_load((tmp_path / "smoke" / "best.yaml").read_text())
+    assert "algo" in best and set(best["algo"]) == {"optimizer", "epochs"}
+    assert (tmp_path / "smoke" / "history.png").stat().st_size > 1000
+    assert (tmp_path / "smoke" / "top_trials.md").read_text().count("\n| ") >= 2
+
+
+def test_pruned_trials_stop_early_and_count(tmp_path):
+    """A threshold no trial can reach prunes every trial at its first intermediate evaluation
+    (after 1024 of 2048 frames): each stops there, is recorded as pruned, and counts toward n_trials."""
+    cfg = compose_tune(f"tune_dir={tmp_path}", "tune.n_trials=2", "tune.pruner.type=threshold", "+tune.pruner.lower=2.0")
+    run_study(cfg)
+    done = trials(tmp_path)
+    assert [t.state for t in done] == [TrialState.PRUNED, TrialState.PRUNED]
+    assert all(list(t.intermediate_values) == [1024] for t in done)
+    for t in done:  # train(cfg) ended at the pruning point: its checkpoint never reached 2048 frames
+        assert not (tmp_path / "smoke" / f"trial_{t.number:03d}" / "eval.json").exists()
+
+
+@pytest.mark.parametrize("entry, message", [
+    ({"algo.optimiser.lr": {"type": "float", "low": 1e-4, "high": 1e-3}}, "no key 'algo.optimiser.lr'"),
+    ({"algo.epochs": {"type": "categorical", "choices": [2.5, 3]}}, r"2.5 cannot be a value of algo.epochs"),
+    ({"algo.epochs": {"type": "int", "low": 1.5, "high": 4}}, "type int needs whole bounds"),
+    ({"algo.optimizer.lr": {"type": "float", "low": 0.0, "high": 1e-3, "log": True}}, "log: true needs low > 0"),
+    ({"algo.optimizer.lr": {"type": "float", "low": 1e-3, "high": 1e-4}}, "needs numbers low < high"),
+    ({"env.obs_norm": {"type": "categorical", "choices": ["yes"]}}, "'yes' cannot be a value of env.obs_norm"),
+    ({"synergy": {"type": "categorical", "choices": ["adhoc", "pca"]}}, r"\['pca'\] are not in the synergy group"),
+    ({"synergy": {"type": "float", "low": 0, "high": 1}}, "is a config group"),
+    ({"algo.hidden_sizes": {"type": "categorical", "choices": [64]}}, "64 cannot be a value of algo.hidden_sizes"),
+])
+def test_bad_search_spaces_name_the_entry(entry, message):
+    from omegaconf import OmegaConf
+
+    cfg = compose_tune()
+    base = compose_tune()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        with pytest.raises(SearchSpaceError, match=message):
+            validate_space(OmegaConf.create(entry), base)
+    assert cfg.tune.space  # the shipped smoke space itself is valid:
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        validate_space(cfg.tune.space, base)
+
+
+def test_a_bad_space_fails_before_the_first_trial(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "recipes.tune", "tune=smoke", f"tune_dir={tmp_path}",
+                          f"hydra.run.dir={tmp_path / 'h'}", "+tune.space.nope={type:int,low:1,high:2}"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2 and "tune.space['nope']: the training config has no key 'nope'" in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "smoke" / "trial_000").exists()
+
+
+@pytest.mark.parametrize("name", ["lift_cube", "explore_cube"])
+def test_shipped_studies_are_valid(name):
+    cfg = compose_tune(f"tune={name}")
+    from torchhand.experiments.tune import trial_config
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        base = trial_config(cfg, [], ROOT / "unused")
+        validate_space(cfg.tune.space, base)
+    assert base.total_frames == cfg.tune.frames and base.eval_every == cfg.tune.eval_every
