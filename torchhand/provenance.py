@@ -7,6 +7,7 @@ anything else it reproduces only statistically. Recording them is what lets a re
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import subprocess
@@ -25,9 +26,11 @@ def _version(package: str) -> str | None:
         return None
 
 
+@functools.cache
 def git_commit(path: str | Path | None = None) -> dict:
     """The commit of the torchhand checkout (``None`` for an installed wheel) and whether the tree
-    had uncommitted changes."""
+    had uncommitted changes, read once per process: at its first call, which ``train`` makes when
+    it starts, so a long run records the code it imported, not a commit made while it ran."""
     root = Path(path) if path else Path(__file__).resolve().parents[1]
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
@@ -40,8 +43,9 @@ def git_commit(path: str | Path | None = None) -> dict:
         return {"commit": None, "dirty": None}
 
 
-def provenance() -> dict:
-    """Versions, threads and commit of this process, as plain JSON values.
+def provenance(torch_threads: int | None = None) -> dict:
+    """Versions, threads and commit of this process, as plain JSON values. ``torch_threads``: the
+    thread count that decides the numbers (training's update threads), default torch's current one.
 
     Examples:
         >>> p = provenance()
@@ -51,7 +55,7 @@ def provenance() -> dict:
     return {
         "versions": {name: _version(name) for name in _PACKAGES},
         "python": platform.python_version(),
-        "torch_threads": torch.get_num_threads(),
+        "torch_threads": torch.get_num_threads() if torch_threads is None else int(torch_threads),
         "cpu_count": os.cpu_count(),
         **git_commit(),
     }

@@ -3,12 +3,12 @@
 name: lift_cube
 direction: maximize                  # of the trained policy's share of steps off the palm
 n_trials: 16                         # finished (complete or pruned) trials the study aims at
-frames: 100000                       # per trial (the thesis's budget is 700k)
-eval_every: 25000                    # intermediate evaluations: the pruner's checkpoints
+frames: 80000                        # per trial
+eval_every: 20000                    # intermediate evaluations: the pruner's checkpoints
 eval_episodes: 64                    # deterministic episodes per evaluation; the last one is the objective
 seed: 0                              # every trial trains with this seed (the sampler's is derived from it)
 overrides: [task=lift, object=cube, algo=ppo, torch_threads=1]
-pruner: {type: median, n_startup_trials: 4, n_warmup_steps: 25000}   # no pruning before 4 trials / 25k frames
+pruner: {type: median, n_startup_trials: 4, n_warmup_steps: 20000}   # no pruning before 4 trials / 20k frames
 space:
   algo.optimizer.lr: {type: float, low: 1.0e-4, high: 3.0e-3, log: true}
   algo.anneal_lr: {type: categorical, choices: [true, false]}

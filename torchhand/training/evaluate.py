@@ -116,12 +116,13 @@ def write_eval(path: str | Path, object: str, entry: dict, **header) -> dict:
     """Merge ``entry`` as ``results[object]`` into the eval JSON at ``path`` (atomic rewrite).
 
     Evaluations on other objects already in the file are kept. ``provenance`` records the versions,
-    torch thread count and commit of this evaluation (see :mod:`torchhand.provenance`).
+    torch thread count and commit (see :mod:`torchhand.provenance`): pass the training run's, else
+    this process's is written.
     """
     path = Path(path)
     data = json.loads(path.read_text()) if path.is_file() else {}
     data.update(header)
-    data["provenance"] = provenance()
+    data.setdefault("provenance", provenance())
     data.setdefault("results", {})[object] = entry
     if not all(math.isfinite(v) for v in _numbers(entry)):
         raise ValueError(f"evaluation produced non-finite numbers: {entry}")

@@ -17,6 +17,7 @@ from torchrl.collectors import Collector
 
 from torchhand import keys
 from torchhand.data import TransitionWriter, transitions_from_batch
+from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
 from torchhand.training.agents import AGENTS, make_agent
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
@@ -118,6 +119,7 @@ def _payload(cfg, agent, env, frames: int) -> dict:
             "frames": frames,
             "total_frames": int(cfg.total_frames),
             "config": OmegaConf.to_yaml(cfg),
+            "provenance": provenance(torch_threads=int(cfg.get("torch_threads") or os.cpu_count() or 1)),
         },
         "modules": modules,
         "optimizers": {name: o.state_dict() for name, o in agent.optimizers().items()},
@@ -167,6 +169,8 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if cfg.algo.name not in AGENTS:  # before fit_budget, which sizes batches per algo
         raise ValueError(f"unknown algo {cfg.algo.name!r}; choose one of: {', '.join(map(repr, AGENTS))}")
     cfg, notes = fit_budget(cfg)
+    # what reproduces the numbers: versions, the commit imported, the update thread count
+    started_with = provenance(torch_threads=int(cfg.get("torch_threads") or os.cpu_count() or 1))
     run, resume_from = _resolve_start(cfg)
     torch.manual_seed(cfg.seed)
     task = cfg.task.name
@@ -265,7 +269,8 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     results = evaluate_run(cfg, agent.policy, env, episodes=cfg.eval_episodes)
     if cfg.get("eval", {}).get("video", False):
         _eval_video(cfg, agent.policy, env, run, logger, frames)
-    write_eval(run.eval_json, cfg.object.name, results, task=task, checkpoint=str(run.last), frames=frames)
+    write_eval(run.eval_json, cfg.object.name, results, task=task, checkpoint=str(run.last), frames=frames,
+               provenance=started_with)
     final = {"frames": frames, **stats, "perf/train_s": elapsed, "perf/collect_total_s": collect_time,
              "perf/update_total_s": update_time, "perf/frames_trained": frames - start_frames}
     for policy_name, res in results.items():
@@ -387,7 +392,8 @@ def evaluate_checkpoint(
     results = trained_vs_random(env, policy, episodes, cfg.task.name) if random else {
         "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
     path = Path(out) if out else Path(checkpoint).resolve().parent.parent / "eval.json"
-    write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"])
+    write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"],
+               trained_with=payload["meta"].get("provenance"))
     print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")
     print(format_table(cfg.task.name, results))
     print(f"\nwritten {path}")
