@@ -151,3 +151,33 @@ def test_every_experiment_runs_at_smoke_budget(name, tmp_path_factory):
     root = tmp_path_factory.getbasetemp() / "all_experiments"  # shared: exp4 reads exp3, exp5 reads exp4
     experiment(root, f"experiment={name}", timeout=3600)
     assert (root / name / "smoke" / ("fm_summary.md" if name.startswith("exp4") else "report.md")).is_file()
+
+
+def test_seed_statistics_on_hand_made_results():
+    """IQM, bootstrap CI and probability of improvement on per-seed values worked out by hand."""
+    from torchhand.experiments.report import seed_table
+    from torchhand.experiments.stats import bootstrap_ci, iqm, probability_of_improvement, seed_summary
+
+    assert iqm([0.1, 0.5, 0.6, 0.9]) == pytest.approx(0.55)  # the middle two of four
+    assert iqm([1, 2, 3, 4, 5, 6, 7, 8]) == pytest.approx(4.5)  # 3, 4, 5, 6
+    lo, hi = bootstrap_ci([0.1, 0.5, 0.6, 0.9])
+    assert 0.1 <= lo < 0.55 < hi <= 0.9  # inside the data's range, around the IQM
+    assert all(v != v for v in bootstrap_ci([0.3]))  # NaN for one seed: no interval
+    assert probability_of_improvement([0.7, 0.8], [0.5, 0.7]) == pytest.approx((1 + 0.5 + 1 + 1) / 4)
+    assert probability_of_improvement([0.1], [0.9]) == 0.0
+    s = seed_summary([0.2, 0.4, 0.6, 0.8])
+    assert s["mean"] == pytest.approx(0.5) and s["std"] == pytest.approx(0.2236, rel=1e-3) and s["iqm"] == pytest.approx(0.5)
+
+    def row(run, seeds, policy="trained"):
+        return {"run": run, "label": run, "period": None, "object": "cube", "policy": policy, "task": "lift", "frames": 700,
+                "seeds": len(seeds), "seed_list": " ".join(map(str, range(len(seeds)))),
+                "metric_per_seed": " ".join(map(str, seeds)), "metric_iqm": iqm(seeds),
+                "metric_iqm_ci_low": bootstrap_ci(seeds)[0], "metric_iqm_ci_high": bootstrap_ci(seeds)[1]}
+
+    agg = [row("lift", [0.5, 0.6, 0.55, 0.65]), row("lift_tuned", [0.7, 0.9, 0.8, 0.6]), row("lift", [0.02] * 4, "random")]
+    text, data = seed_table(agg, [("lift_tuned", "lift")])
+    assert "0.5, 0.6, 0.55, 0.65" in text and "0.575 ± 0.056" in text  # per seed; mean ± population std
+    imp = data["improvement"][0]
+    # pairs tuned > thesis: 0.7, 0.9 and 0.8 beat all 4; 0.6 beats 0.5 and 0.55, ties 0.6 -> 14.5 / 16
+    assert imp["p"] == pytest.approx(14.5 / 16) and imp["ci"][0] <= imp["p"] <= imp["ci"][1]
+    assert [r["metric_per_seed"] for r in data["rows"]][0] == [0.5, 0.6, 0.55, 0.65]

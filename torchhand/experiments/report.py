@@ -1,9 +1,13 @@
-"""Experiment reports: cross-object tables in the thesis's layout, as Markdown and CSV.
+"""Experiment reports: cross-object tables in the thesis's layout, as Markdown and CSV, and the
+statistics over seeds a reviewer asks for.
 
-Each cell is the mean over seeds of the per-seed episode means, ± the mean over seeds of the
-per-seed episode standard deviations (the thesis: "averaged among all episodes and then averaged
-again between the 4 different models"); the spread of the per-seed means is in the CSV
-(``*_seed_std``).
+Each cell of the thesis-layout tables is the mean over seeds of the per-seed episode means, ± the
+mean over seeds of the per-seed episode standard deviations (the thesis: "averaged among all
+episodes and then averaged again between the 4 different models"); the spread of the per-seed
+means is in the CSV (``*_seed_std``). The "over seeds" table lists every seed's value, mean ± std
+over seeds, the interquartile mean with its 95 % bootstrap CI (:mod:`torchhand.experiments.stats`)
+and, for the pairs ``plan.compare`` names, the probability of improvement; ``seeds.json`` holds
+the same numbers.
 """
 
 from __future__ import annotations
@@ -17,7 +21,8 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from torchhand.atomic import write_text_atomic
+from torchhand.atomic import write_json_atomic, write_text_atomic
+from torchhand.experiments.stats import probability_of_improvement, probability_of_improvement_ci, seed_summary
 from torchhand.training.evaluate import METRIC_NAMES
 from torchhand.training.summarize import markdown_table
 
@@ -59,8 +64,50 @@ def aggregate(rows: list[dict]) -> list[dict]:
             row[f"{q}_mean"] = statistics.fmean(means)
             row[f"{q}_std"] = statistics.fmean(m[f"{q}_std"] for m in members)
             row[f"{q}_seed_std"] = statistics.pstdev(means) if len(means) > 1 else 0.0
+        ordered = sorted(members, key=lambda m: m["seed"])
+        summary = seed_summary([m["metric_mean"] for m in ordered])
+        row["seed_list"] = " ".join(str(m["seed"]) for m in ordered)
+        row["metric_per_seed"] = " ".join(f"{v:.6g}" for v in summary["seeds"])
+        row["metric_iqm"], row["metric_iqm_ci_low"], row["metric_iqm_ci_high"] = (
+            summary["iqm"], summary["iqm_ci_low"], summary["iqm_ci_high"])
         out.append(row)
     return out
+
+
+def seed_table(agg: list[dict], compare: list[tuple[str, str]] = ()) -> tuple[str, dict]:
+    """Markdown: a row per (run, object, policy) with every seed's key metric, mean ± std over seeds,
+    IQM [95 % CI]; then P(improvement) for each ``(run, baseline)`` pair of ``compare``. Returns the
+    table and the same numbers as a dict (``seeds.json``)."""
+    rows, data = [], {"rows": [], "improvement": []}
+    for r in sorted(agg, key=lambda r: (r["run"], r["object"], r["policy"] != "trained", r["period"] or 0)):
+        seeds = [float(v) for v in r["metric_per_seed"].split()]
+        ci = "—" if r["seeds"] < 2 else f"[{r['metric_iqm_ci_low']:.3g}, {r['metric_iqm_ci_high']:.3g}]"
+        label = r["run"] if r["label"] == r["run"] else f"{r['run']} {r['label']}"
+        rows.append([label, r["object"], r["policy"], int(r["seeds"]), ", ".join(f"{v:.3g}" for v in seeds),
+                     f"{statistics.fmean(seeds):.3g} ± {statistics.pstdev(seeds) if len(seeds) > 1 else 0:.2g}",
+                     f"{r['metric_iqm']:.3g} {ci}"])
+        data["rows"].append({"run": r["run"], "label": r["label"], "object": r["object"], "policy": r["policy"],
+                             "task": r["task"], "frames": r["frames"], "seeds": [int(s) for s in r["seed_list"].split()],
+                             "metric_per_seed": seeds, "metric_mean": statistics.fmean(seeds),
+                             "metric_seed_std": statistics.pstdev(seeds) if len(seeds) > 1 else 0.0,
+                             "metric_iqm": r["metric_iqm"], "metric_iqm_ci": [r["metric_iqm_ci_low"], r["metric_iqm_ci_high"]]})
+    text = markdown_table(["run", "object", "policy", "seeds", "key metric per seed", "mean ± std over seeds",
+                           "IQM [95 % CI]"], rows)
+    pairs = []
+    for run, baseline in compare:
+        for mine in (r for r in agg if r["run"] == run and r["policy"] == "trained"):
+            other = next((r for r in agg if r["run"] == baseline and r["policy"] == "trained" and r["object"] == mine["object"]), None)
+            if other is None:
+                continue
+            x, y = ([float(v) for v in row["metric_per_seed"].split()] for row in (mine, other))
+            p, (lo, hi) = probability_of_improvement(x, y), probability_of_improvement_ci(x, y)
+            ci = "—" if min(len(x), len(y)) < 2 else f"[{lo:.2f}, {hi:.2f}]"
+            pairs.append([f"{run} > {baseline}", mine["object"], f"{len(x)} vs {len(y)}", f"{p:.2f} {ci}"])
+            data["improvement"].append({"run": run, "baseline": baseline, "object": mine["object"], "p": p, "ci": [lo, hi]})
+    if pairs:
+        text += "\n\nprobability of improvement (a seed of the first beats a seed of the second; ties half)\n\n"
+        text += markdown_table(["pair", "object", "seeds", "P(improvement) [95 % CI]"], pairs)
+    return text, data
 
 
 def _cell(row: dict | None, q: str) -> str:
@@ -153,6 +200,11 @@ def write_report(cfg: DictConfig, jobs, root: str | Path) -> list[dict]:
         for r in agg:
             r["label"] = r["run"]
     text = head + tables(agg, curriculum) + "\n"
+    compare = [tuple(pair) for pair in cfg.plan.get("compare", [])]
+    over_seeds, seed_data = seed_table(agg, compare)
+    text += ("\n## Over seeds\n\nthe key metric of each seed (its mean over the evaluation episodes), the "
+             "interquartile mean over seeds with a 95 % percentile-bootstrap CI (scipy.stats)\n\n" + over_seeds + "\n")
+    write_json_atomic(root / "seeds.json", {"experiment": cfg.plan.name, "budget": cfg.budget, **seed_data})
     other = cfg.plan.get("compare_with")
     if other:
         other_csv = Path(cfg.experiment_dir) / other / cfg.budget / "report.csv"
