@@ -73,3 +73,11 @@ def test_eval_video_goes_to_the_run_and_tensorboard(tmp_path, renderer):
     acc.Reload()
     assert "eval/video" in acc.Tags()["images"]
     assert acc.Images("eval/video")[0].encoded_image_string[:6] == b"GIF89a"
+
+
+def test_render_a_zoo_policy(tmp_path, renderer):
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    out = subprocess.run([sys.executable, "-m", "recipes.render", "checkpoint=zoo:lift-cube", "episodes=1", "max_steps=4",
+                          "width=160", "height=120", f"out={tmp_path}"], cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert (tmp_path / "lift_cube.gif").read_bytes()[:6] == b"GIF89a"

@@ -122,14 +122,15 @@ def write_video(frames: list[np.ndarray], path: str | Path, *, fps: int = 25) ->
 def render_from_cfg(cfg) -> list[Path]:
     """``recipes.render``: episodes of a checkpoint's policy (or a random one) as MP4 and GIF."""
     from torchhand.envs.make import make_env
-    from torchhand.training.train import load_policy
+    from torchhand.training.checkpoint import run_dir_of
+    from torchhand.training.policy import load_policy
 
     if cfg.episodes < 1:
         raise ValueError(f"episodes={cfg.episodes} must be >= 1")
     if cfg.checkpoint:
         env, policy, payload = load_policy(cfg.checkpoint, object=cfg.object, seed=cfg.seed, batched=False)
         name = f"{payload['meta']['task']}_{cfg.object or payload['meta']['object']}"
-        out_dir = Path(cfg.out) if cfg.out else Path(cfg.checkpoint).resolve().parent.parent / "videos"
+        out_dir = Path(cfg.out) if cfg.out else run_dir_of(cfg.checkpoint) / "videos"
     else:
         env, policy = make_env(cfg.task, cfg.object or "cube", seed=cfg.seed), None
         name = f"{cfg.task}_{cfg.object or 'cube'}_random"

@@ -75,7 +75,7 @@ def collect_from_cfg(cfg: DictConfig) -> dict:
             env = make_env(task, obj, synergy=cfg.synergy, num_envs=cfg.num_envs, seed=seed, touch=cfg.get("touch", "continuous"))
             policy = None
         else:
-            from torchhand.training.train import load_policy  # training imports data: import here
+            from torchhand.training.policy import load_policy  # training imports data: import here
 
             env, policy, payload = load_policy(cfg.policy, object=obj, seed=seed, batched=True)
             task = payload["meta"]["task"]

@@ -203,7 +203,7 @@ def run_job(job: Job) -> None:
 def evaluate_jobs(cfg: DictConfig, jobs: list[Job]) -> None:
     """Every trained model on every object of ``plan.eval_objects`` (already evaluated ones skipped)."""
     from torchhand.training import evaluate_checkpoint
-    from torchhand.training.train import EVAL_SEED_OFFSET
+    from torchhand.training.policy import EVAL_SEED_OFFSET
 
     episodes = int(_budget(cfg).eval_episodes)
     for job in jobs:

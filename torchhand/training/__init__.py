@@ -2,6 +2,8 @@
 
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
 from torchhand.training.evaluate import evaluate_policy
-from torchhand.training.train import evaluate_checkpoint, evaluate_run, train
+from torchhand.training.policy import evaluate_checkpoint, evaluate_run, load_policy
+from torchhand.training.train import train
 
-__all__ = ["check_compatible", "evaluate_checkpoint", "evaluate_policy", "evaluate_run", "load_checkpoint", "save_checkpoint", "train"]
+__all__ = ["check_compatible", "evaluate_checkpoint", "evaluate_policy", "evaluate_run", "load_checkpoint", "load_policy",
+           "save_checkpoint", "train"]

@@ -15,6 +15,8 @@ from pathlib import Path
 import torch
 
 CHECKPOINT_VERSION = 1
+#: ``checkpoint=zoo:<name>`` names a policy shipped with torchhand (torchhand.zoo)
+ZOO_PREFIX = "zoo:"
 #: what must agree between a checkpoint and the env it is loaded into
 LAYOUT_FIELDS = ("task", "action_dim", "obs_key", "obs_layout", "fm")
 
@@ -38,10 +40,16 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
 def load_checkpoint(path: str | Path) -> dict:
     """Read a checkpoint written by :func:`save_checkpoint`, with ``weights_only=True``.
 
+    ``zoo:<name>`` reads the shipped policy ``name`` (:mod:`torchhand.zoo`).
+
     Raises:
         FileNotFoundError: no file at ``path``.
-        ValueError: the file is truncated, corrupted, or not a torchhand checkpoint.
+        ValueError: the file is truncated, corrupted, or not a torchhand checkpoint; an unknown zoo name.
     """
+    if is_zoo(path):
+        from torchhand.zoo import path as zoo_path
+
+        path = zoo_path(str(path))
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(
@@ -64,6 +72,18 @@ def load_checkpoint(path: str | Path) -> dict:
     if not isinstance(payload, dict) or "meta" not in payload or "modules" not in payload:
         raise ValueError(f"{path} is not a torchhand checkpoint (no 'meta'/'modules' entries)")
     return payload
+
+
+def is_zoo(checkpoint) -> bool:
+    return isinstance(checkpoint, str) and checkpoint.startswith(ZOO_PREFIX)
+
+
+def run_dir_of(checkpoint, default_root: str | Path = "outputs") -> Path:
+    """Where outputs about a checkpoint go (its evaluation, videos): the run directory it lies in,
+    or ``outputs/zoo/<name>`` for a zoo policy (never the installed package)."""
+    if is_zoo(checkpoint):
+        return Path(default_root) / "zoo" / checkpoint.removeprefix(ZOO_PREFIX)
+    return Path(checkpoint).resolve().parent.parent
 
 
 def check_compatible(saved: dict, current: dict, *, source: str = "checkpoint") -> None:

@@ -23,13 +23,11 @@ from torchhand.training.agents import AGENTS, make_agent
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
-from torchhand.training.evaluate import evaluate_policy, format_table, trained_vs_random, write_eval
+from torchhand.training.evaluate import evaluate_policy, format_table, write_eval
 from torchhand.training.health import action_saturation, is_finite_state
+from torchhand.training.policy import eval_env, evaluate_run, load_policy_into
 from torchhand.training.logging import RunLogger
 from torchhand.transforms import state_layout_of
-
-EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
-
 
 def _torch_threads(cfg, collecting: bool) -> None:
     """While the native backend collects, its rollout pool has the cores and torch (a small MLP
@@ -125,18 +123,6 @@ def _payload(cfg, agent, env, frames: int) -> dict:
         "optimizers": {name: o.state_dict() for name, o in agent.optimizers().items()},
         "rng": {"torch": torch.get_rng_state()},
     }
-
-
-def load_policy_into(payload: dict, agent, env, *, with_optimizers: bool) -> None:
-    """Load a checkpoint's networks (and optimizers) into ``agent`` and its obs norm into ``env``."""
-    for name, module in agent.modules().items():
-        module.load_state_dict(payload["modules"][name])
-    norm = obs_norm_of(env)
-    if norm is not None and "obs_norm" in payload["modules"]:
-        norm.load_state_dict(payload["modules"]["obs_norm"])
-    if with_optimizers:
-        for name, opt in agent.optimizers().items():
-            opt.load_state_dict(payload["optimizers"][name])
 
 
 def _resolve_start(cfg) -> tuple[Run, Path | None]:
@@ -326,78 +312,6 @@ def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
     gif = write_video(shots[::2], run.dir / "videos" / f"eval_{frames:09d}.gif", fps=12)
     logger.gif("eval/video", gif.read_bytes(), shots[0].shape, frames)
     print(f"  video: {mp4}")
-
-
-def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None = None):
-    """A fresh env, seeded apart from training, with the training obs normalization frozen in:
-    unbatched (``episodes=None``, videos) or a batch of ``min(episodes, env.num_envs)`` hands."""
-    batch = _eval_batch(cfg, episodes)
-    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=batch > 1, num_envs=batch)
-    norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
-    if norm is not None and train_norm is not None:
-        norm.load_state_dict(train_norm.state_dict())
-        norm.freeze()
-    return env
-
-
-def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
-    """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
-    return trained_vs_random(eval_env(cfg, train_env, object=object, episodes=episodes), policy, episodes, cfg.task.name)
-
-
-def _eval_batch(cfg, episodes: int | None) -> int:
-    """Hands an evaluation of ``episodes`` episodes steps at once (1: one unbatched hand)."""
-    if episodes is None or cfg.env.backend != "native":
-        return 1
-    return max(1, min(int(episodes), int(cfg.env.get("num_envs") or 1)))
-
-
-def load_policy(
-    checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False, episodes: int | None = None
-):
-    """A checkpoint's policy and an env for it (its task, synergy and frozen obs normalization).
-
-    Returns ``(env, policy, payload)``; ``object`` defaults to the one it was trained on;
-    ``batched=True`` builds the config's batch of hands, ``episodes`` a batch sized for evaluating
-    that many episodes (at most the config's ``env.num_envs``).
-    """
-    payload = load_checkpoint(checkpoint)
-    cfg = OmegaConf.create(payload["meta"]["config"])
-    cfg.seed = seed
-    num_envs = _eval_batch(cfg, episodes) if episodes is not None else None
-    batched = batched or (num_envs or 1) > 1
-    env = env_from_cfg(cfg, object=object or cfg.object.name, seed=seed, batched=batched, num_envs=num_envs)
-    check_compatible(payload["meta"], layout(env, cfg.task.name))
-    agent = make_agent(cfg, env, *policy_keys(cfg))
-    load_policy_into(payload, agent, env, with_optimizers=False)
-    norm = obs_norm_of(env)
-    if norm is not None:
-        norm.freeze()
-    return env, agent.policy, payload
-
-
-def evaluate_checkpoint(
-    checkpoint: str | Path, *, object: str | None = None, episodes: int = 100, seed: int = 0, out: str | Path | None = None,
-    random: bool = True,
-) -> dict:
-    """Evaluate a checkpoint's policy (and, with ``random=True``, a random one) on ``object``
-    (default: its own).
-
-    Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
-    ``results[object]``; evaluations of other objects in that file are kept.
-    """
-    env, policy, payload = load_policy(checkpoint, object=object, seed=seed, episodes=episodes)
-    cfg = OmegaConf.create(payload["meta"]["config"])
-    object = object or cfg.object.name
-    results = trained_vs_random(env, policy, episodes, cfg.task.name) if random else {
-        "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
-    path = Path(out) if out else Path(checkpoint).resolve().parent.parent / "eval.json"
-    write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"],
-               trained_with=payload["meta"].get("provenance"))
-    print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")
-    print(format_table(cfg.task.name, results))
-    print(f"\nwritten {path}")
-    return results
 
 
 def _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results) -> None:

@@ -1,0 +1,70 @@
+"""The policy zoo: every shipped entry loads and acts, lift-cube beats the random policy, and
+checkpoint=zoo:<name> works wherever a checkpoint is taken."""
+
+import json
+import sys
+
+import pytest
+import torch
+
+from conftest import ROOT, run, train_cmd
+from torchhand import keys, zoo
+from torchhand.training import load_checkpoint, load_policy
+from torchhand.training.evaluate import evaluate_policy
+
+
+def test_the_zoo_lists_its_entries_and_names_them_on_a_typo():
+    assert "lift-cube" in zoo.available()
+    assert set(zoo.metrics()) == set(zoo.available())
+    with pytest.raises(ValueError, match="no zoo policy 'lift-cub'; available: .*lift-cube"):
+        load_checkpoint("zoo:lift-cub")
+
+
+@pytest.mark.parametrize("name", zoo.available())
+def test_every_entry_loads_small_and_acts_in_its_env(name):
+    file = zoo.path(name)
+    assert file.stat().st_size < 2 * 2**20
+    payload = torch.load(file, weights_only=True)  # plain tensors, numbers and strings only
+    assert set(payload["modules"]) <= {"actor", "obs_norm"} and payload["meta"]["zoo"]["name"] == name
+    env, policy, _ = load_policy(f"zoo:{name}", seed=0)
+    td = env.rollout(20, policy)
+    assert torch.isfinite(td["next", keys.REWARD]).all() and td["action"].abs().max() <= 1
+    recorded = zoo.metrics()[name]
+    assert recorded["task"] == payload["meta"]["task"] and recorded["trained"]["episodes"] >= 100
+
+
+def test_lift_cube_beats_the_random_policy():
+    """10 episodes, fixed seed. Recorded over 1000 episodes: 0.594 +- 0.148 off the palm against
+    0.016 +- 0.047 for the random policy; the mean of 10 episodes has a standard error of ~0.05, so
+    a margin of 0.3 is 5 standard errors inside the recorded gap of 0.58."""
+    env, policy, _ = load_policy("zoo:lift-cube", seed=123, episodes=10)
+    trained = evaluate_policy(env, policy, 10, "lift")["metric"]["mean"]
+    torch.manual_seed(0)
+    random = evaluate_policy(env, None, 10, "lift")["metric"]["mean"]
+    assert trained >= random + 0.3, (trained, random)
+
+
+def test_zoo_checkpoints_in_the_recipes(tmp_path):
+    out = run([sys.executable, "-m", "recipes.evaluate", "checkpoint=zoo:lift-cube", "episodes=2", f"out={tmp_path / 'eval.json'}"])
+    assert "policy trained on cube" in out.stdout
+    assert json.loads((tmp_path / "eval.json").read_text())["results"]["cube"]["trained"]["episodes"] == 2
+    # continue training from it (a new run: the actor and obs normalization come from the zoo)
+    run(train_cmd(tmp_path / "more", "task=lift", "object=cube", "debug=smoke", "total_frames=1024", "eval_episodes=1",
+                  "init_from=zoo:lift-cube", "algo.optimizer.lr=0", "logger=none"))
+    continued = load_checkpoint(tmp_path / "more" / "checkpoints" / "last.pt")["modules"]["actor"]
+    shipped = load_checkpoint("zoo:lift-cube")["modules"]["actor"]
+    assert all(torch.equal(v, continued[k]) for k, v in shipped.items())
+    run([sys.executable, "-m", "recipes.collect", f"out={tmp_path / 'data'}", "policy=zoo:lift-cube", "objects=[cube]",
+         "frames=64", "progress=false"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", zoo.available())
+def test_recorded_metrics_match_a_re_evaluation(name):
+    """The recorded evaluation, recomputed the way PROVENANCE.md says: within 3 standard errors."""
+    recorded = zoo.metrics()[name]
+    n = recorded["trained"]["episodes"]
+    env, policy, payload = load_policy(f"zoo:{name}", seed=recorded["eval_seed"], episodes=n)
+    again = evaluate_policy(env, policy, n, recorded["task"])["metric"]
+    se = recorded["trained"]["metric"]["std"] / n**0.5
+    assert abs(again["mean"] - recorded["trained"]["metric"]["mean"]) <= 3 * se + 1e-9

@@ -1,0 +1,108 @@
+"""A checkpoint's policy: loading it into an agent and an env, the evaluation env, evaluating a
+checkpoint. Its own module so that the training loop, ``recipes.collect`` and ``recipes.render``
+all import it and nothing imports the training loop back.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from torchhand.training.agents import make_agent
+from torchhand.training.checkpoint import check_compatible, load_checkpoint, run_dir_of
+from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
+from torchhand.training.evaluate import evaluate_policy, format_table, trained_vs_random, write_eval
+
+EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
+
+
+def load_policy_into(payload: dict, agent, env, *, with_optimizers: bool) -> None:
+    """Load a checkpoint's networks (and optimizers) into ``agent`` and its obs norm into ``env``.
+
+    Without optimizers (a policy to act with, or a new run's start) only the actor is required.
+    """
+    if "actor" not in payload["modules"]:
+        raise ValueError("the checkpoint has no actor: it is not a controller checkpoint (a forward model?)")
+    for name, module in agent.modules().items():
+        if name not in payload["modules"] and not with_optimizers:
+            continue  # a zoo policy has its actor only: the rest starts fresh (init_from=zoo:<name>)
+        module.load_state_dict(payload["modules"][name])
+    norm = obs_norm_of(env)
+    if norm is not None and "obs_norm" in payload["modules"]:
+        norm.load_state_dict(payload["modules"]["obs_norm"])
+    if with_optimizers:
+        for name, opt in agent.optimizers().items():
+            opt.load_state_dict(payload["optimizers"][name])
+
+
+def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None = None):
+    """A fresh env, seeded apart from training, with the training obs normalization frozen in:
+    unbatched (``episodes=None``, videos) or a batch of ``min(episodes, env.num_envs)`` hands."""
+    batch = _eval_batch(cfg, episodes)
+    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=batch > 1, num_envs=batch)
+    norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
+    if norm is not None and train_norm is not None:
+        norm.load_state_dict(train_norm.state_dict())
+        norm.freeze()
+    return env
+
+
+def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
+    """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
+    return trained_vs_random(eval_env(cfg, train_env, object=object, episodes=episodes), policy, episodes, cfg.task.name)
+
+
+def _eval_batch(cfg, episodes: int | None) -> int:
+    """Hands an evaluation of ``episodes`` episodes steps at once (1: one unbatched hand)."""
+    if episodes is None or cfg.env.backend != "native":
+        return 1
+    return max(1, min(int(episodes), int(cfg.env.get("num_envs") or 1)))
+
+
+def load_policy(
+    checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False, episodes: int | None = None
+):
+    """A checkpoint's policy and an env for it (its task, synergy and frozen obs normalization).
+
+    Returns ``(env, policy, payload)``; ``object`` defaults to the one it was trained on;
+    ``batched=True`` builds the config's batch of hands, ``episodes`` a batch sized for evaluating
+    that many episodes (at most the config's ``env.num_envs``).
+    """
+    payload = load_checkpoint(checkpoint)
+    cfg = OmegaConf.create(payload["meta"]["config"])
+    cfg.seed = seed
+    num_envs = _eval_batch(cfg, episodes) if episodes is not None else None
+    batched = batched or (num_envs or 1) > 1
+    env = env_from_cfg(cfg, object=object or cfg.object.name, seed=seed, batched=batched, num_envs=num_envs)
+    check_compatible(payload["meta"], layout(env, cfg.task.name))
+    agent = make_agent(cfg, env, *policy_keys(cfg))
+    load_policy_into(payload, agent, env, with_optimizers=False)
+    norm = obs_norm_of(env)
+    if norm is not None:
+        norm.freeze()
+    return env, agent.policy, payload
+
+
+def evaluate_checkpoint(
+    checkpoint: str | Path, *, object: str | None = None, episodes: int = 100, seed: int = 0, out: str | Path | None = None,
+    random: bool = True,
+) -> dict:
+    """Evaluate a checkpoint's policy (and, with ``random=True``, a random one) on ``object``
+    (default: its own).
+
+    Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
+    ``results[object]``; evaluations of other objects in that file are kept.
+    """
+    env, policy, payload = load_policy(checkpoint, object=object, seed=seed, episodes=episodes)
+    cfg = OmegaConf.create(payload["meta"]["config"])
+    object = object or cfg.object.name
+    results = trained_vs_random(env, policy, episodes, cfg.task.name) if random else {
+        "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
+    path = Path(out) if out else run_dir_of(checkpoint) / "eval.json"
+    write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"],
+               trained_with=payload["meta"].get("provenance"))
+    print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")
+    print(format_table(cfg.task.name, results))
+    print(f"\nwritten {path}")
+    return results

@@ -1,0 +1,76 @@
+"""Trained policies that ship with torchhand: ``available()``, ``load(name)``, ``checkpoint=zoo:<name>``.
+
+Each entry is ``torchhand/models/zoo/<name>.pt``: the actor and the observation normalization of a
+training run (no critic, no optimizer: under 1 MB), with the run's metadata and resolved config,
+read with ``weights_only=True``. ``metrics.json`` holds each entry's evaluation, ``PROVENANCE.md``
+the command, commit, seed and frames that made it and how to recompute its numbers.
+
+Examples:
+    >>> "lift-cube" in available()
+    True
+    >>> policy, meta = load("lift-cube")
+    >>> meta["task"], meta["object"], meta["zoo"]["name"]
+    ('lift', 'cube', 'lift-cube')
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+from torchhand.training.checkpoint import ZOO_PREFIX, load_checkpoint, save_checkpoint
+
+ZOO_DIR = Path(str(resources.files("torchhand.models"))) / "zoo"
+
+
+def available() -> list[str]:
+    """The shipped policies' names."""
+    return sorted(p.stem for p in ZOO_DIR.glob("*.pt"))
+
+
+def path(name: str) -> Path:
+    """The file of zoo entry ``name``; an unknown name lists the available ones."""
+    name = name.removeprefix(ZOO_PREFIX)
+    file = ZOO_DIR / f"{name}.pt"
+    if not file.is_file():
+        raise ValueError(f"no zoo policy {name!r}; available: {', '.join(available()) or '(none)'} "
+                         f"(use checkpoint=zoo:<name>, or a path to a .pt file)")
+    return file
+
+
+def metrics() -> dict:
+    """Every entry's recorded evaluation (``metrics.json``)."""
+    return json.loads((ZOO_DIR / "metrics.json").read_text())
+
+
+def load(name: str, *, object: str | None = None, seed: int = 0, episodes: int | None = None):
+    """The policy of zoo entry ``name`` (deterministic under ``ExplorationType.DETERMINISTIC``,
+    as torchhand evaluates) and its metadata (task, object, synergy, frames, config, ``zoo``).
+
+    The env it acts in is ``load_policy(f"zoo:{name}")[0]``, or ``make_env`` with the settings in
+    ``meta["config"]`` (its obs normalization is in the policy's entry, loaded by ``load_policy``).
+    """
+    from torchhand.training.policy import load_policy
+
+    _, policy, payload = load_policy(f"{ZOO_PREFIX}{name}", object=object, seed=seed, episodes=episodes)
+    return policy, payload["meta"]
+
+
+def export(checkpoint: str | Path, name: str, *, evaluation: dict, out_dir: str | Path = ZOO_DIR) -> Path:
+    """Write the actor and obs normalization of ``checkpoint`` as zoo entry ``name`` and record
+    ``evaluation`` (what ``metrics()`` returns for it) in ``metrics.json``."""
+    from torchhand.atomic import write_json_atomic
+
+    payload = load_checkpoint(checkpoint)
+    modules = {k: v for k, v in payload["modules"].items() if k in ("actor", "obs_norm")}
+    meta = {**payload["meta"], "zoo": {"name": name, "source": str(checkpoint)}}
+    out_dir = Path(out_dir)
+    file = save_checkpoint(out_dir / f"{name}.pt", {"meta": meta, "modules": modules})
+    table = json.loads((out_dir / "metrics.json").read_text()) if (out_dir / "metrics.json").is_file() else {}
+    table[name] = evaluation
+    write_json_atomic(out_dir / "metrics.json", table)
+    return file
+
+
+__all__ = ["ZOO_DIR", "available", "export", "load", "metrics", "path"]
