@@ -12,6 +12,8 @@ nav:
   - Tasks: tasks.md
   - Synergies: synergies.md
   - Configs and sweeps: configs.md
+  - Tuning: tuning.md
+  - Testing: testing.md
   - Forward model: forward_model.md
   - Experiments: experiments.md
   - Results: results.md

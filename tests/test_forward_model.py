@@ -121,3 +121,61 @@ def test_table_4_6_metrics_by_hand():
     nothing = forward_model_metrics(torch.zeros(1, 3), torch.zeros(1, 3), pose(), pose())
     assert math.isnan(nothing["contact_precision"]) and math.isnan(nothing["contact_recall"])
     assert math.isnan(nothing["touch_error_active"])
+
+
+def test_losses_and_metrics_take_any_leading_batch_shape():
+    """[2, 3, ...] inputs give what the same rows flattened to [6, ...] give."""
+    from torchhand.objectives.forward_model_loss import forward_model_contact_loss, forward_model_metrics
+
+    g = torch.Generator().manual_seed(0)
+    touch = (torch.rand(2, 3, 92, generator=g) > 0.7) * torch.rand(2, 3, 92, generator=g)
+    pred = torch.rand(2, 3, 92, generator=g) * 0.3
+    pose_t, pose_p = torch.randn(2, 3, 7, generator=g), torch.randn(2, 3, 7, generator=g)
+    flat = lambda x: x.reshape(6, x.shape[-1])  # noqa: E731
+    for fn, args in ((forward_model_loss, (pred, touch, pose_p, pose_t)),
+                     (forward_model_contact_loss, (pred, pred.log(), touch, pose_p, pose_t))):
+        a, b = fn(*args), fn(*map(flat, args))
+        for k in a:
+            torch.testing.assert_close(a[k], b[k], msg=k)
+    m3, m2 = forward_model_metrics(pred, touch, pose_p, pose_t), forward_model_metrics(*map(flat, (pred, touch, pose_p, pose_t)))
+    assert m3 == pytest.approx(m2, rel=1e-5, nan_ok=True)
+
+
+def test_thesis_loss_thresholds_are_strict():
+    """Eq. (3.10) at its edges: an inactive sensor predicted below 0.1 and an active one predicted at
+    exactly 1e-3 are both right (no loss); below 1e-3, or at 0.1 and above, they are wrong."""
+    from torchhand.objectives.forward_model_loss import ACTIVE_OFF, INACTIVE_ON
+
+    touch = torch.tensor([[0.0, 0.5, 0.0]])
+    ok = torch.tensor([[0.0005, ACTIVE_OFF, INACTIVE_ON - 1e-3]])
+    assert forward_model_loss(ok, touch, pose(), pose())["sensors"].item() == 0.0
+    at_on = torch.tensor([[0.0, 0.5, INACTIVE_ON]])
+    assert forward_model_loss(at_on, touch, pose(), pose())["sensors"].item() == 0.0  # exactly 0.1 is not "above"
+    missed = torch.tensor([[0.0, ACTIVE_OFF * 0.99, 0.0]])
+    assert forward_model_loss(missed, touch, pose(), pose())["sensors"].item() == pytest.approx(5 * (0.5 - 0.99e-3) ** 2, rel=1e-4)
+    with pytest.raises(ValueError, match=r"pose must be \[..., 7\] \(xyz then quaternion wxyz\); got \(1, 6\)"):
+        forward_model_loss(ok, touch, pose()[:, :6], pose()[:, :6])
+
+
+def test_contact_loss_defaults_and_shape_checks():
+    from torchhand.objectives.forward_model_loss import forward_model_contact_loss
+
+    touch = torch.tensor([[0.5, 0.0]])
+    args = (torch.zeros(1, 2), torch.zeros(1, 2), touch, pose((0.02, 0.0, 0.0)), pose())
+    assert forward_model_contact_loss(*args)["pos"].item() == pytest.approx(forward_model_contact_loss(*args, pos_scale=0.01)["pos"].item())
+    assert forward_model_contact_loss(*args)["pos"].item() == pytest.approx(4 / 3, rel=1e-5)  # (0.02 / 0.01)^2 / 3
+    with pytest.raises(ValueError, match="prediction and target shapes differ"):
+        forward_model_contact_loss(torch.zeros(1, 2), torch.zeros(1, 3), touch, pose(), pose())  # the log-touch head alone
+
+
+def test_metrics_positions_and_rounding():
+    from torchhand.objectives.forward_model_loss import forward_model_metrics
+
+    true_pose = pose((0.10, 0.20, 0.30))
+    pred_pose = pose((0.103, 0.204, 0.30))
+    assert forward_model_metrics(torch.zeros(1, 2), torch.zeros(1, 2), pred_pose, true_pose)["position_mm"] == pytest.approx(5.0, rel=1e-3)
+    # recorded quaternions are unit only to float32 rounding: |<q, q_hat>| can exceed 1 by an ulp
+    recorded = pose(quat=(1.0000001, 0.0, 0.0, 0.0))
+    assert (recorded[0, 3] > 1.0).item()
+    m = forward_model_metrics(torch.zeros(1, 2), torch.zeros(1, 2), pose(quat=(3.0, 0.0, 0.0, 0.0)), recorded)
+    assert m["angle_deg"] == 0.0  # not NaN
