@@ -2,7 +2,7 @@
 # Two processes with the same command share the study (SQLite); a killed one resumes where it stopped.
 name: explore_cube
 direction: maximize                  # of the trained policy's distinct orientations per episode
-n_trials: 16                         # finished (complete or pruned) trials the study aims at
+n_trials: 10                         # finished (complete or pruned) trials the study aims at
 frames: 80000                        # per trial
 eval_every: 20000                    # intermediate evaluations: the pruner's checkpoints
 eval_episodes: 64                    # deterministic episodes per evaluation; the last one is the objective

@@ -15,9 +15,12 @@ import numpy as np
 
 REWARD_TAGS = ("train/episode_reward", "train/reward")
 FM_TAGS = ("fm/train_loss", "fm/val_loss")
+EVAL_TAG = "eval/metric"
 _SEED = re.compile(r"^seed\d+$")
 _PERIOD = re.compile(r"^p(\d+)_(\w+)$")
 OBJECT_COLOURS = {"cube": "#4c72b0", "egg": "#dd8452", "pen": "#55a868"}
+#: the thesis's trained controller on the cube, Table 4.4 (stabilize: Table 4.2, PPO), drawn as lines
+THESIS_CUBE = {"explore": 8.61, "rotate": 0.23, "lift": 0.64, "stabilize": 59.0}
 
 
 def read_scalars(run_dir: Path, tag: str) -> tuple[np.ndarray, np.ndarray] | None:
@@ -127,7 +130,29 @@ def plot_rewards(root: str | Path, out_dir: str | Path | None = None) -> list[Pa
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
+        evals = [c for c in (read_scalars(r, EVAL_TAG) for r in runs) if c is not None and len(c[0]) > 1]
+        if evals:  # the intermediate evaluations (eval_every): the number the tables report
+            written.append(_plot_eval(plt, name, evals, out_dir))
     return written
+
+
+def _plot_eval(plt, name: str, curves, out_dir: Path) -> Path:
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    grid, mean, std = _mean_band(curves)
+    ax.plot(grid, mean, color="black", lw=1.5, marker=".", label=f"eval/metric, mean of {len(curves)} seed(s)")
+    ax.fill_between(grid, mean - std, mean + std, color="black", alpha=0.2, lw=0)
+    task = next((t for t in THESIS_CUBE if name.split("/")[-1].startswith(t)), None)
+    if task is not None:
+        ax.axhline(THESIS_CUBE[task], color="#c44e52", ls="--", lw=1, label="thesis (cube, trained)")
+    ax.set_xlabel("frames")
+    ax.set_ylabel("key metric (deterministic policy)")
+    ax.set_title(f"{name}: intermediate evaluations", fontsize=10)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    path = out_dir / (name.replace("/", "__") + "__eval_metric.png")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def plot_fm_losses(root: str | Path, out_dir: str | Path | None = None) -> list[Path]:
@@ -163,6 +188,52 @@ def plot_fm_losses(root: str | Path, out_dir: str | Path | None = None) -> list[
     return [path]
 
 
+def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+    """From an experiment's ``seeds.json``: per task, each run's key metric per seed (points), its
+    IQM with the 95 % CI (bar), the random policy's, and the thesis's number on the cube (line)."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    root = Path(root)
+    path = root / "seeds.json"
+    if not path.is_file():
+        return []
+    data = json.loads(path.read_text())
+    by_task = defaultdict(list)
+    for r in data["rows"]:
+        by_task[r["task"]].append(r)
+    out_dir = Path(out_dir) if out_dir else root / "plots"
+    written = []
+    for task, rows in sorted(by_task.items()):
+        rows = sorted(rows, key=lambda r: (r["policy"] != "trained", r["run"], r["object"]))
+        fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(rows), 3.6))
+        for i, r in enumerate(rows):
+            colour = "#999999" if r["policy"] == "random" else OBJECT_COLOURS.get(r["object"], "black")
+            ys = r["metric_per_seed"]
+            ax.scatter(np.full(len(ys), i) + np.linspace(-0.12, 0.12, len(ys)), ys, color=colour, s=18, zorder=3)
+            lo, hi = r["metric_iqm_ci"]
+            if lo == lo:  # not NaN: two seeds or more
+                ax.errorbar(i + 0.25, r["metric_iqm"], yerr=[[r["metric_iqm"] - lo], [hi - r["metric_iqm"]]], fmt="D",
+                            color="black", ms=4, capsize=3, zorder=4)
+        if task in THESIS_CUBE:
+            ax.axhline(THESIS_CUBE[task], color="#c44e52", ls="--", lw=1, label="thesis (cube, trained)")
+            ax.legend(fontsize=7, loc="best")
+        ax.set_xticks(range(len(rows)), [f"{r['run']}\n{r['object']} {r['policy']}" for r in rows], fontsize=7)
+        ax.set_ylabel(f"{task}: key metric")
+        ax.set_title(f"{data['experiment']} ({data['budget']}): per seed, IQM and 95 % CI", fontsize=9)
+        fig.tight_layout()
+        out_dir.mkdir(parents=True, exist_ok=True)
+        file = out_dir / f"seeds_{task}.png"
+        fig.savefig(file, dpi=110)
+        plt.close(fig)
+        written.append(file)
+    return written
+
+
 def plot_experiment(root: str | Path, out_dir: str | Path | None = None) -> list[Path]:
     """Every plot that fits what is under ``root`` (a run, a sweep or an experiment directory)."""
     root = Path(root)
@@ -170,7 +241,7 @@ def plot_experiment(root: str | Path, out_dir: str | Path | None = None) -> list
         raise FileNotFoundError(f"no directory {root}: pass a run, sweep or experiment directory")
     written = plot_fm_losses(root, out_dir)
     if not written:
-        written = plot_rewards(root, out_dir)
+        written = plot_rewards(root, out_dir) + plot_seeds(root, out_dir)
     if not written:
         raise FileNotFoundError(f"no TensorBoard logs under {root} (logger=tensorboard writes them into each run directory)")
     for p in written:
