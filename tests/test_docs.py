@@ -11,15 +11,34 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def python_blocks(page: str) -> list[str]:
-    return re.findall(r"```python\n(.+?)\n```", (ROOT / "docs" / page).read_text(), flags=re.S)
+def python_blocks_of(path: Path) -> list[str]:
+    return re.findall(r"```python\n(.+?)\n```", path.read_text(), flags=re.S)
 
 
-@pytest.mark.parametrize("index", [0, 1])
-def test_compose_it_yourself_examples_run(index):
-    blocks = python_blocks("compose.md")
-    assert len(blocks) == 2
-    exec(compile(blocks[index], f"docs/compose.md python block {index}", "exec"), {"__name__": "docs_example"})
+#: every composition the docs show: (file, block index)
+COMPOSITIONS = [("docs/compose.md", i) for i in range(len(python_blocks_of(ROOT / "docs" / "compose.md")))] + [
+    ("README.md", i) for i in range(len(python_blocks_of(ROOT / "README.md")))]
+
+
+@pytest.mark.parametrize("page, index", COMPOSITIONS)
+def test_every_composition_in_the_docs_runs_and_passes_torchrls_checks(page, index):
+    """Each python block runs as written, and every env it builds passes check_env_specs and a
+    2-batch Collector with a random policy (what a user does next with it)."""
+    from torchrl.collectors import Collector
+    from torchrl.envs import EnvBase
+    from torchrl.envs.utils import check_env_specs
+
+    block = python_blocks_of(ROOT / page)[index]
+    namespace = {"__name__": "docs_example"}
+    exec(compile(block, f"{page} python block {index}", "exec"), namespace)
+    envs = [v for v in namespace.values() if isinstance(v, EnvBase)]
+    assert envs, f"{page} block {index} builds no env"
+    for env in envs:
+        check_env_specs(env)
+        frames = 2 * max(1, env.batch_size.numel()) * 4
+        collector = Collector(env, None, frames_per_batch=frames // 2, total_frames=frames)
+        assert len(list(collector)) == 2
+        collector.shutdown()
 
 
 def test_every_page_is_in_the_site_nav():

@@ -1,6 +1,6 @@
 """Shadow Hand environments: the base env with named observations and ``make_env``."""
 
-from torchhand.envs.base import HandEnv, make_base_env
+from torchhand.envs.base import HandEnv, make_base_env, set_seed
 from torchhand.envs.model import HandModel, hand_model
 from torchhand.envs.reset import ResetOptions
 
@@ -13,4 +13,4 @@ def __getattr__(name):
         return make_env
     raise AttributeError(name)
 
-__all__ = ["HandEnv", "HandModel", "ResetOptions", "hand_model", "make_base_env", "make_env"]
+__all__ = ["HandEnv", "HandModel", "ResetOptions", "hand_model", "make_base_env", "make_env", "set_seed"]

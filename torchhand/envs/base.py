@@ -92,20 +92,58 @@ class HandEnv(TransformedEnv):
 
     ``set_seed`` seeds the base env and then every transform with a ``set_seed`` method (the
     tasks that draw goals or shake the wrist) with seeds derived from the env's, so one seed fixes
-    the whole trajectory. Add transforms with :meth:`append_transform`; wrapping a ``HandEnv`` in
-    another ``TransformedEnv`` works too, but TorchRL then unwraps it into a plain one.
+    the whole trajectory. Add transforms with :meth:`append_transform`, or wrap it in TorchRL's own
+    ``TransformedEnv(make_base_env(...), Compose(...))``: rollouts without a policy, ``check_env_specs``
+    and collectors work the same (tested); seed such an env with :func:`torchhand.envs.set_seed`,
+    since TorchRL's ``TransformedEnv.set_seed`` does not reach the outer transforms.
     """
 
     def __init__(self, env: EnvBase, transform=None, *, hand: HandModel, **kwargs):
         super().__init__(env, transform, **kwargs)
         self.hand = hand
 
+    # TorchRL's TransformedEnv.rand_action defers to the base env's own rand_action when that is
+    # overridden, and refuses if transforms change the action. A HandEnv is itself a TransformedEnv,
+    # so TransformedEnv(make_base_env(...), Compose(SynergyProjection(...), ...)) hit that refusal on
+    # rollout() without a policy. Neither backend samples actions specially: EnvBase's sampler
+    # (uniform over this env's action spec) is the right one, and it lets an outer TransformedEnv
+    # sample from its own, transformed spec.
+    rand_action = EnvBase.rand_action
+
     def set_seed(self, seed: int | None = None, static_seed: bool = False) -> int | None:
-        next_seed = super().set_seed(seed, static_seed=static_seed)
-        if seed is not None:
-            seeds = torch.Generator().manual_seed(int(seed))
-            for transform in self.transform:
+        return set_seed(self, seed, static_seed=static_seed)
+
+
+def set_seed(env: EnvBase, seed: int | None, *, static_seed: bool = False) -> int | None:
+    """Seed ``env``'s base env and every random transform in it, however it was built.
+
+    The transforms that draw (the tasks' goals, the stabilize wrist) get seeds derived from
+    ``seed``, in order from the base env outwards, so ``make_base_env(...)`` with transforms
+    appended and ``TransformedEnv(make_base_env(...), Compose(...))`` of the same transforms give the
+    same trajectory. Use it for the latter: TorchRL's ``TransformedEnv.set_seed`` seeds the base env
+    only, never the transforms of the outer ``Compose``.
+
+    Examples:
+        >>> from torchrl.envs import Compose, TransformedEnv
+        >>> from torchhand.tasks import RotateTask
+        >>> base = make_base_env("pen")
+        >>> env = TransformedEnv(base, Compose(RotateTask(base.hand)))
+        >>> _ = set_seed(env, 3)
+        >>> first = env.reset()["goal_quat"]
+        >>> _ = set_seed(env, 3)
+        >>> bool((env.reset()["goal_quat"] == first).all())
+        True
+    """
+    layers = []
+    while isinstance(env, TransformedEnv):
+        layers.append(env)
+        env = env.base_env
+    next_seed = env.set_seed(seed, static_seed=static_seed)
+    if seed is not None:
+        seeds = torch.Generator().manual_seed(int(seed))
+        for layer in reversed(layers):
+            for transform in layer.transform:
                 if callable(getattr(transform, "set_seed", None)):
                     transform.set_seed(int(torch.randint(2**62, (), generator=seeds)))
-        return next_seed
+    return next_seed
 

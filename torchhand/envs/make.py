@@ -6,7 +6,9 @@ import inspect
 from pathlib import Path
 
 import torch
-from torchrl.envs import RewardSum
+from collections.abc import Sequence
+
+from torchrl.envs import RewardSum, Transform
 
 from torchhand import keys
 from torchhand.envs.base import HandEnv, make_base_env
@@ -16,6 +18,21 @@ from torchhand.transforms import DEFAULT_LAYOUT, AppliedAction, DeltaActionClip,
 
 CONTROLS = ("delta", "absolute")
 _BASE_OPTIONS = frozenset(inspect.signature(make_base_env).parameters) - {"object", "backend", "seed"}
+
+
+def task_option_names(task: str) -> list[str]:
+    """The keyword options of a task's constructor, its base class's included (``weights``, ...).
+
+    Examples:
+        >>> task_option_names("lift")
+        ['drop_threshold', 'height_ref', 'weights']
+    """
+    names = set()
+    for cls in TASKS[task].__mro__:
+        if cls.__module__.startswith("torchhand") and "__init__" in vars(cls):
+            names |= {n for n, p in inspect.signature(cls.__init__).parameters.items()
+                      if p.kind is p.KEYWORD_ONLY or (p.kind is p.POSITIONAL_OR_KEYWORD and n not in ("self", "hand"))}
+    return sorted(names)
 
 
 def state_layout(task: str, goal_in_state: bool | None = None) -> tuple[str, ...]:
@@ -46,6 +63,7 @@ def make_env(
     seed: int | None = None,
     goal_in_state: bool | None = None,
     fm: str | Path | torch.nn.Module | None = None,
+    extra_rewards: Sequence[Transform] = (),
     **task_options,
 ) -> HandEnv:
     """The standard env: base env -> task -> state -> synergy -> relative control -> episode reward.
@@ -76,6 +94,8 @@ def make_env(
         goal_in_state: append ``goal_quat`` to ``state`` (default: for rotate, as in Table 4.3).
         fm: a forward model whose code the policy can see as ``latent``: ``"default"`` (shipped
             with torchhand), a ``recipes.train_fm`` checkpoint path, or a module; ``None``: none.
+        extra_rewards: reward terms of your own (:class:`~torchhand.tasks.RewardTerm`), appended
+            right after the task, in order.
         **task_options: base-env options (``max_steps``, ``touch``, ``randomize_position``,
             ``randomize_orientation``, ``position_std``, ``initial_wrist``) override the task's
             thesis defaults (Table 4.3); the rest go to the task (``weights``, ``axis``, ...).
@@ -95,11 +115,17 @@ def make_env(
     options = {k: v for k, v in task_options.items() if k not in _BASE_OPTIONS}
     env = make_base_env(object, backend=backend, **base_options)
     env.append_transform(AppliedAction())
-    try:
-        env.append_transform(make_task(task, env.hand, **options))
-    except TypeError as err:  # an unknown keyword: say which ones the user can pass
-        allowed = sorted(_BASE_OPTIONS | set(inspect.signature(TASKS[task]).parameters) - {"hand", "kwargs"})
-        raise TypeError(f"make_env({task!r}): {err}; options are {allowed}") from None
+    unknown = sorted(set(options) - set(task_option_names(task)))
+    if unknown:  # say every option the user can pass, not only the one that failed
+        raise TypeError(
+            f"make_env({task!r}): unknown option(s) {unknown}; options are make_env's own {sorted(MAKE_ENV_OPTIONS)}, "
+            f"the base env's {sorted(_BASE_OPTIONS)} and the {task!r} task's {task_option_names(task)}"
+        )
+    env.append_transform(make_task(task, env.hand, **options))
+    for term in extra_rewards:
+        if not isinstance(term, Transform):
+            raise TypeError(f"extra_rewards: {term!r} is not a transform; build it with torchhand.tasks.RewardTerm(name, fn, weight)")
+        env.append_transform(term)
     layout = state_layout(task, goal_in_state)
     env.append_transform(StateConcat(layout))
     if fm is not None:
@@ -118,3 +144,7 @@ def make_env(
     if seed is not None:
         env.set_seed(seed)
     return env
+
+
+#: make_env's own keyword arguments (named in its unknown-option error)
+MAKE_ENV_OPTIONS = frozenset(inspect.signature(make_env).parameters) - {"task", "object", "task_options"}

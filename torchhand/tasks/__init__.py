@@ -14,6 +14,7 @@ from torchhand.tasks.explore import ExploreTask
 from torchhand.tasks.lift import LiftTask
 from torchhand.tasks.rotate import RotateTask
 from torchhand.tasks.stabilize import StabilizeTask
+from torchhand.tasks.terms import RewardTerm
 
 TASKS: dict[str, type[Task]] = {
     cls.name: cls for cls in (ExploreTask, RotateTask, LiftTask, StabilizeTask)
@@ -26,4 +27,4 @@ def make_task(name: str, hand: HandModel, **options) -> Task:
     return TASKS[name](hand, **options)
 
 
-__all__ = ["TASKS", "ExploreTask", "LiftTask", "RotateTask", "StabilizeTask", "Task", "make_task"]
+__all__ = ["TASKS", "ExploreTask", "LiftTask", "RewardTerm", "RotateTask", "StabilizeTask", "Task", "make_task"]

@@ -78,7 +78,7 @@ def batch_stats(batch, task: str) -> dict[str, float]:
         stats[f"train/{metric_key}"] = nxt[metric_key].float().mean().item()
     elif done.any():
         stats[f"train/{metric_key}"] = nxt[metric_key][done].float().mean().item()
-    for term in TASKS[task].default_weights:
+    for term in nxt[keys.REWARD_TERMS].keys():  # the task's terms and any RewardTerm of the user's
         stats[f"reward/{term}"] = nxt[keys.reward_term(term)].mean().item()
     return stats
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Bounded, Composite
@@ -89,10 +91,33 @@ class SynergyProjection(Transform):
                 f"{spec.shape[-1]}-D actions; put it directly over the base env (or its tasks)"
             )
 
+    def _warn_on_order(self) -> None:
+        """A DeltaActionClip below this projection integrates the projected targets as deltas: the
+        couplings then hold only in increments and the offset and rest posture are added again at
+        every step. Said once, as a warning: the env still runs."""
+        from torchhand.transforms.delta_action import DeltaActionClip
+
+        if getattr(self, "_order_checked", False):
+            return
+        self._order_checked = True
+        env, below = self.parent, []
+        while env is not None and hasattr(env, "transform"):
+            below += list(env.transform) if hasattr(env.transform, "__iter__") else [env.transform]
+            env = getattr(env, "base_env", None)
+        if any(isinstance(t, DeltaActionClip) for t in below):
+            warnings.warn(
+                "DeltaActionClip sits below SynergyProjection (appended before it): it would integrate the "
+                "20 projected targets as deltas, so the synergy couplings hold only in increments, not in "
+                "absolute joint angle, and the per-step bound applies before the projection. Append "
+                "SynergyProjection first and DeltaActionClip after it (make_env's order; docs/concepts.md).",
+                UserWarning, stacklevel=3,
+            )
+
     def transform_input_spec(self, input_spec: Composite) -> Composite:
         input_spec = input_spec.clone()
         inner = input_spec["full_action_spec", keys.ACTION]
         self._check_width(inner)
+        self._warn_on_order()
         shape = (*inner.shape[:-1], self.num_synergies)
         input_spec["full_action_spec", keys.ACTION] = Bounded(-1.0, 1.0, shape=shape, dtype=inner.dtype, device=inner.device)
         return input_spec
