@@ -126,3 +126,37 @@ def test_training_goes_on_through_instability_and_logs_it(tmp_path, monkeypatch)
     acc = EventAccumulator(str(tmp_path))
     acc.Reload()
     assert acc.Scalars("perf/sim_resets")[-1].value == final["perf/sim_resets"]
+
+
+def test_mujoco_warnings_go_to_logging_not_to_a_file_in_the_working_directory(tmp_path):
+    """An unstable step on both backends: MuJoCo's warning is logged (counted), and no
+    MUJOCO_LOG.TXT appears in the working directory."""
+    script = (
+        "import logging, torch\n"
+        "logging.basicConfig(level=logging.WARNING)\n"
+        "from torchhand import make_env\n"
+        "from torchhand.envs import mujoco_log\n"
+        "for backend in ('gym', 'native'):\n"
+        "    env = make_env('lift', 'cube', seed=0, backend=backend)\n"
+        "    td = env.reset()\n"
+        "    base = env.base_env\n"
+        "    if backend == 'native':\n"
+        "        base.state[0, base._qvel] = float('nan')\n"
+        "    else:\n"
+        "        base._env.unwrapped.data.qvel[:] = float('nan')\n"
+        "    td['action'] = env.action_spec.zero()\n"
+        "    assert env.step(td)['next', 'sim_reset'].all()\n"
+        "print('counted', sum(mujoco_log.counts().values()))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "MuJoCo warning: Nan, Inf or huge value in QVEL" in out.stderr
+    assert int(out.stdout.split("counted")[-1]) >= 2
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_no_tracked_file_is_larger_than_2_mb():
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True).stdout.split("\0")
+    big = [f for f in files if f and (ROOT / f).is_file() and (ROOT / f).stat().st_size > 2 * 2**20]
+    assert not big, f"tracked files over 2 MB: {big}"

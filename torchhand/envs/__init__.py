@@ -1,5 +1,6 @@
 """Shadow Hand environments: the base env with named observations and ``make_env``."""
 
+from torchhand.envs import mujoco_log  # noqa: F401  (MuJoCo's warnings into logging, not MUJOCO_LOG.TXT)
 from torchhand.envs.base import HandEnv, make_base_env, set_seed
 from torchhand.envs.model import HandModel, hand_model
 from torchhand.envs.reset import ResetOptions
