@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import functools
 import os
+import signal
+import sys
 import time
 from pathlib import Path
 
@@ -25,6 +27,7 @@ from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
 from torchhand.training.evaluate import evaluate_policy, format_table, write_eval
 from torchhand.training.health import action_saturation, is_finite_state
+from torchhand.training.interrupt import GracefulStop, Interrupted
 from torchhand.training.policy import eval_env, evaluate_run, load_policy_into
 from torchhand.training.logging import RunLogger
 from torchhand.transforms import state_layout_of
@@ -193,7 +196,9 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if frames < total:
         collector = make_collector(cfg, env, agent.policy, total - frames, frames)
         bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
+        stop = GracefulStop()
         try:
+            stop.__enter__()
             _torch_threads(cfg, collecting=True)
             t0 = time.perf_counter()
             for i, batch in enumerate(collector):
@@ -227,10 +232,15 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
                          "perf/collect_s": t1 - t0, "perf/update_s": t2 - t1},
                         frames,
                     )
-                if frames - last_ckpt >= cfg.checkpoint_every or frames >= total:
+                if frames - last_ckpt >= cfg.checkpoint_every or frames >= total or stop.requested:
                     last_good = _checkpoint(cfg, run, agent, env, frames) or last_good
                     last_ckpt = frames
                 agent.guard.check(cfg.get("max_skipped_updates", 50), last_good)
+                if stop.requested and frames < total:
+                    name = signal.Signals(stop.signum).name
+                    print(f"\n{name}: stopped at {frames} of {total} frames, checkpoint {last_good}. Resume with:\n"
+                          f"  {resume_command(cfg, run)}", file=sys.stderr, flush=True)
+                    raise Interrupted(128 + stop.signum)
                 bar.update(batch.numel())
                 bar.set_postfix(
                     fps=f"{fps:.0f}",
@@ -245,6 +255,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
             logger.close()
             raise
         finally:
+            stop.__exit__()
             bar.close()
             _torch_threads(cfg, collecting=False)
             collector.shutdown()
@@ -268,6 +279,15 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     logger.close()
     _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results)
     return final
+
+
+def resume_command(cfg, run) -> str:
+    """The command that continues this run where it stopped: the overrides it was started with
+    (Hydra's record of them in ``<run_dir>/.hydra/overrides.yaml``), ``resume=true`` and its directory."""
+    record = run.dir / ".hydra" / "overrides.yaml"
+    overrides = [str(o) for o in OmegaConf.load(record)] if record.is_file() else []
+    kept = [o for o in overrides if not o.startswith(("resume=", "hydra.run.dir=", "checkpoint="))]
+    return " ".join(["python -m recipes.train", *kept, "resume=true", f"hydra.run.dir={run.dir}"])
 
 
 def _checkpoint(cfg, run, agent, env, frames: int) -> str | None:
