@@ -52,3 +52,21 @@ def test_evaluation_is_deterministic_and_the_trained_policy_takes_its_mode():
     first, again, other_torch_seed = evaluate(0, actor), evaluate(0, actor), evaluate(1, actor)
     assert first == again == other_torch_seed
     assert evaluate(0, None) == evaluate(0, None) != evaluate(1, None)
+
+
+def test_a_batched_round_stops_when_every_counted_hand_has_ended():
+    """Two episodes on a batch of 4 hands (stabilize/pen, random policy, seed 2: the first two hands
+    drop the pen at steps 135 and 92): the round takes 135 steps, not the 300-step limit, and the
+    episodes are those of a full-length rollout (same starts, same actions)."""
+    env = make_env("stabilize", "pen", num_envs=4, max_steps=300, seed=2)
+    stepped = []
+    original = env.step
+    env.step = lambda td: (stepped.append(1), original(td))[1]
+    torch.manual_seed(0)
+    result = evaluate_policy(env, None, episodes=2, task="stabilize")
+    torch.manual_seed(0)
+    full = make_env("stabilize", "pen", num_envs=4, max_steps=300, seed=2).rollout(300, break_when_any_done=False)
+    done = full["next", keys.DONE].squeeze(-1)[:2]
+    lengths = torch.tensor([int(d.nonzero()[0, 0]) + 1 for d in done], dtype=torch.float64)
+    assert lengths.max() < 300 and len(stepped) == lengths.max()  # stopped at the last counted first episode
+    assert result["episode_length"]["mean"] == lengths.mean().item()

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import torch
 from torchrl.envs import StepCounter
-from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from torchhand import keys
 from torchhand.atomic import write_json_atomic
@@ -78,15 +78,32 @@ def _episode_limit(env) -> int | None:
 
 
 def _batched_episodes(env, policy, episodes: int, limit: int):
-    """Yield ``episodes`` single-episode rollouts ``[T]``, from rounds of ``limit`` steps of every hand."""
+    """Yield ``episodes`` single-episode rollouts ``[T]``, from rounds of every hand stepped together.
+
+    A round resets every hand and steps them until each counted hand's first episode has ended
+    (at most ``limit`` steps): a hand whose episode ended restarts (auto-reset) and its later steps
+    are dropped, so only each hand's first episode is kept and none is cut short. Stopping at the
+    last first episode rather than at ``limit`` saves up to half the steps on 1000-step episodes.
+    The loop is ``env.rollout``'s (step, then the partial reset of the hands that are done), so the
+    steps taken are the ones a full-length rollout takes, up to the stop.
+    """
     n_hands = env.batch_size.numel()
     left = episodes
     while left > 0:
-        # rollout resets every hand first; a hand whose episode ended restarts (auto-reset) and
-        # its later steps are dropped: only each hand's first episode is kept, so none is cut short
-        rollout = env.rollout(limit, policy=policy, break_when_any_done=False).reshape(n_hands, -1)
+        counted = min(n_hands, left)
+        td = env.reset()
+        steps, ended = [], torch.zeros(n_hands, dtype=torch.bool)
+        for _ in range(limit):
+            td = env.rand_action(td) if policy is None else policy(td)
+            td = env.step(td)
+            steps.append(td)
+            ended |= td["next", keys.DONE].reshape(n_hands)
+            if ended[:counted].all():
+                break  # before any auto-reset: the next round starts where the full-length one would
+            td = env.maybe_reset(step_mdp(td, keep_other=True))
+        rollout = torch.stack(steps, dim=-1).reshape(n_hands, -1)
         done = rollout["next", keys.DONE].reshape(n_hands, -1)
-        for hand in range(min(n_hands, left)):
+        for hand in range(counted):
             ends = done[hand].nonzero()
             length = int(ends[0, 0]) + 1 if len(ends) else done.shape[-1]
             yield rollout[hand, :length]
