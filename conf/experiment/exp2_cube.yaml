@@ -14,4 +14,7 @@ plan:
     # potential-based progress term (docs/tasks.md), the goal count still the metric
     rotate_z_shaped: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0]
     lift: [task=lift]
+    # not in the thesis: the tuned recipe (conf/algo/ppo_tuned.yaml and the settings its study chose)
+    lift_tuned: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
+  compare: [[lift_tuned, lift]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []

@@ -169,11 +169,20 @@ class SACAgent:
 AGENTS = {"ppo": PPOAgent, "sac": SACAgent}
 
 
+def agent_kind(algo: DictConfig) -> str:
+    """Which agent an algo config trains: its ``agent`` key (``algo=ppo_tuned`` is a PPO agent with
+    other hyperparameters), else its ``name``; a clear error for neither."""
+    kind = algo.get("agent", algo.name)
+    if kind not in AGENTS:
+        raise ValueError(f"unknown algo {algo.name!r}; choose one of: {', '.join(map(repr, AGENTS))} (or a config "
+                         f"in conf/algo/ whose agent: is one of them)")
+    return kind
+
+
 def make_agent(cfg: DictConfig, env, obs_key: str, critic_key: str | None = None):
-    """The agent named by ``cfg.algo.name`` for ``env``'s action; the actor reads ``obs_key``, the
-    critic ``critic_key`` (default: the same)."""
-    if cfg.algo.name not in AGENTS:
-        raise ValueError(f"unknown algo {cfg.algo.name!r}; choose one of: {', '.join(map(repr, AGENTS))}")
+    """The agent ``cfg.algo`` names for ``env``'s action; the actor reads ``obs_key``, the critic
+    ``critic_key`` (default: the same)."""
+    kind = agent_kind(cfg.algo)
     critic_key = critic_key or obs_key
     dims = [int(env.observation_spec[k].shape[-1]) for k in (obs_key, critic_key)]
-    return AGENTS[cfg.algo.name](cfg.algo, env.action_spec, obs_key, dims[0], critic_key, dims[1])
+    return AGENTS[kind](cfg.algo, env.action_spec, obs_key, dims[0], critic_key, dims[1])

@@ -31,7 +31,9 @@ def fit_budget(cfg: DictConfig) -> tuple[DictConfig, list[str]]:
     n_envs = int(cfg.env.get("num_envs") or 1) if cfg.env.backend == "native" else 1
     if n_envs > 1:
         shrink(algo, "frames_per_batch", math.ceil(algo.frames_per_batch / n_envs) * n_envs)
-    if algo.name == "ppo":
+    from torchhand.training.agents import agent_kind
+
+    if agent_kind(algo) == "ppo":
         shrink(algo, "frames_per_batch", _whole(max(16, min(algo.frames_per_batch, total // 2 or 1)), n_envs))
         shrink(algo, "minibatch_size", min(algo.minibatch_size, algo.frames_per_batch))
     else:

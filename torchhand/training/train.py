@@ -21,7 +21,7 @@ from torchhand import keys
 from torchhand.data import TransitionWriter, transitions_from_batch
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
-from torchhand.training.agents import AGENTS, make_agent
+from torchhand.training.agents import agent_kind, make_agent
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
@@ -155,8 +155,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         TrainingDiverged: ``max_skipped_updates`` updates in a row were non-finite; the last good
             checkpoint is kept and named in the message.
     """
-    if cfg.algo.name not in AGENTS:  # before fit_budget, which sizes batches per algo
-        raise ValueError(f"unknown algo {cfg.algo.name!r}; choose one of: {', '.join(map(repr, AGENTS))}")
+    agent_kind(cfg.algo)  # an unknown algo fails here, before fit_budget sizes batches per agent
     cfg, notes = fit_budget(cfg)
     # what reproduces the numbers: versions, the commit imported, the update thread count
     started_with = provenance(torch_threads=int(cfg.get("torch_threads") or os.cpu_count() or 1))
