@@ -73,4 +73,41 @@ def export(checkpoint: str | Path, name: str, *, evaluation: dict, out_dir: str 
     return file
 
 
-__all__ = ["ZOO_DIR", "available", "export", "load", "metrics", "path"]
+def evaluation_of_run(checkpoint: str | Path, *, seed: int | None = None) -> dict:
+    """The evaluation a run recorded for its checkpoint (its ``eval.json``), as ``metrics.json`` keeps it."""
+    from torchhand.training.evaluate import METRIC_NAMES
+    from torchhand.training.policy import EVAL_SEED_OFFSET
+
+    payload = load_checkpoint(checkpoint)
+    meta = payload["meta"]
+    data = json.loads((Path(checkpoint).resolve().parent.parent / "eval.json").read_text())
+    res = data["results"][meta["object"]]
+    run_seed = _run_seed(meta) if seed is None else seed
+    return {"task": meta["task"], "object": meta["object"], "metric": METRIC_NAMES[meta["task"]],
+            "episodes": res["trained"]["episodes"], "trained": res["trained"], "random": res["random"],
+            "frames": data["frames"], "seed": run_seed, "eval_seed": run_seed + EVAL_SEED_OFFSET,
+            "algo": meta["algo"], "synergy": meta["synergy"]}
+
+
+def _run_seed(meta: dict) -> int:
+    from omegaconf import OmegaConf
+
+    return int(OmegaConf.create(meta["config"]).seed)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m torchhand.zoo export CHECKPOINT NAME``: ship a run's policy with its recorded evaluation."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 3 or args[0] != "export":
+        raise SystemExit("usage: python -m torchhand.zoo export CHECKPOINT NAME   (the run's eval.json gives the metrics)")
+    _, checkpoint, name = args
+    print(export(checkpoint, name, evaluation=evaluation_of_run(checkpoint)))
+
+
+__all__ = ["ZOO_DIR", "available", "evaluation_of_run", "export", "load", "metrics", "path"]
+
+
+if __name__ == "__main__":
+    main()
