@@ -35,6 +35,25 @@ def test_every_combination_composes_and_builds_its_env(task, object, synergy, al
 
 @pytest.mark.parametrize("object", ALL_OBJECTS)
 @pytest.mark.parametrize("task", ALL_TASKS)
+def test_ppo_tuned_composes_and_builds_an_agent_for_every_task_and_object(task, object):
+    """algo=ppo_tuned with the settings its study chose: a PPO agent with the tuned values, on
+    every task x object; the thesis's algo=ppo keeps its own values."""
+    from torchhand.training.agents import PPOAgent, make_agent
+    from torchhand.training.envs import policy_keys
+
+    cfg = make_cfg(f"task={task}", f"object={object}", "algo=ppo_tuned", "synergy=full20", "env.num_envs=2", "env.obs_norm=false")
+    assert cfg.algo.name == "ppo_tuned" and cfg.algo.agent == "ppo" and cfg.algo.anneal_lr is False
+    cfg, _ = fit_budget(cfg)
+    env = env_from_cfg(cfg, seed=0)
+    agent = make_agent(cfg, env, *policy_keys(cfg))
+    assert isinstance(agent, PPOAgent) and agent.optimizer.param_groups[0]["lr"] == pytest.approx(2.434e-4, rel=1e-3)
+    assert env.action_spec.shape[-1] == 20
+    thesis = make_cfg("algo=ppo")
+    assert thesis.algo.optimizer.lr == 3.0e-4 and thesis.algo.loss.entropy_coeff == 0.1 and thesis.algo.epochs == 10
+
+
+@pytest.mark.parametrize("object", ALL_OBJECTS)
+@pytest.mark.parametrize("task", ALL_TASKS)
 def test_fm_on_builds_every_task_and_object(task, object):
     from torchrl.envs.utils import check_env_specs
 
@@ -52,7 +71,7 @@ def _target_nodes(node, path=""):
             yield from _target_nodes(v, f"{path}.{k}" if path else k)
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("algo", ["ppo", "sac", "ppo_tuned"])
 def test_target_nodes_match_constructor_signatures(algo):
     cfg = OmegaConf.to_container(make_cfg(f"algo={algo}"), resolve=True)
     nodes = list(_target_nodes(cfg))
