@@ -162,7 +162,7 @@ def test_no_tracked_file_is_larger_than_2_mb():
     assert not big, f"tracked files over 2 MB: {big}"
 
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), pytest.param(signal.SIGTERM, 143, marks=pytest.mark.slow)])
 def test_ctrl_c_and_sigterm_checkpoint_and_say_how_to_resume(tmp_path, sig, code):
     overrides = ["task=stabilize", "object=cube", "debug=smoke", "total_frames=8192", "checkpoint_every=100000",
                  "eval_episodes=1", "logger=none", "algo.frames_per_batch=512"]
