@@ -210,7 +210,7 @@ def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path
     written = []
     for task, rows in sorted(by_task.items()):
         rows = sorted(rows, key=lambda r: (r["policy"] != "trained", r["run"], r["object"]))
-        fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(rows), 3.6))
+        fig, ax = plt.subplots(figsize=(max(5.0, 1.2 + 1.1 * len(rows)), 3.6))
         for i, r in enumerate(rows):
             colour = "#999999" if r["policy"] == "random" else OBJECT_COLOURS.get(r["object"], "black")
             ys = r["metric_per_seed"]
