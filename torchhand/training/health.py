@@ -99,7 +99,3 @@ def is_finite_state(state: dict) -> bool:
         elif isinstance(value, torch.Tensor) and value.is_floating_point() and not torch.isfinite(value).all():
             return False
     return True
-
-
-def mean_or_nan(values: list[float]) -> float:
-    return sum(values) / len(values) if values else math.nan
