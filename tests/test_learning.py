@@ -48,8 +48,10 @@ def test_training_changes_every_network(learned):
     middle, end = (load_checkpoint(p)["modules"] for p in ckpts)
     if algo == "ppo":
         trained = {"actor": middle["actor"], "critic": middle["critic"]}
-    else:  # the loss module holds both Q networks and log(alpha); the target nets follow them
-        trained = {"actor": middle["actor"], "loss": {k: v for k, v in middle["loss"].items() if "target" not in k}}
+    else:  # the loss module holds the Q networks, their targets (which follow them) and log(alpha)
+        learned = ("qvalue_network_params.", "target_qvalue_network_params.", "log_alpha")
+        trained = {"actor": middle["actor"], "loss": {k: v for k, v in middle["loss"].items() if k.startswith(learned)}}
+        assert len(trained["loss"]) == 13  # 6 Q tensors, 6 target tensors, log(alpha)
     for module, state in trained.items():
         for name, value in state.items():
             assert not torch.equal(value, end[module][name]), (module, name)

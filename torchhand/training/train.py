@@ -193,11 +193,14 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     writer = _transition_writer(cfg, run, env) if cfg.get("collect", False) else None
     sim_resets = 0
     if frames < total:
-        collector = make_collector(cfg, env, agent.policy, total - frames, frames)
-        bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
-        stop = GracefulStop()
+        stop = GracefulStop().__enter__()  # from here a signal ends the run after a batch, with a checkpoint
         try:
-            stop.__enter__()
+            collector = make_collector(cfg, env, agent.policy, total - frames, frames)  # (it steps the env once)
+        except BaseException:
+            stop.__exit__()
+            raise
+        bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
+        try:
             _torch_threads(cfg, collecting=True)
             t0 = time.perf_counter()
             for i, batch in enumerate(collector):
