@@ -179,3 +179,21 @@ def test_metrics_positions_and_rounding():
     assert (recorded[0, 3] > 1.0).item()
     m = forward_model_metrics(torch.zeros(1, 2), torch.zeros(1, 2), pose(quat=(3.0, 0.0, 0.0, 0.0)), recorded)
     assert m["angle_deg"] == 0.0  # not NaN
+
+
+def test_per_sample_terms_are_averaged_over_the_batch():
+    """The sensor term is a norm per sample, then the mean over samples (not one norm over the
+    batch); the contact loss normalizes each predicted quaternion on its own; contact is predicted
+    strictly above the threshold."""
+    from torchhand.objectives.forward_model_loss import CONTACT_THRESHOLD, forward_model_contact_loss, forward_model_metrics
+
+    touch = torch.tensor([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    pred = torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # sample 0 misses one sensor: 5 * 0.25; sample 1 is right
+    out = forward_model_loss(pred, touch, pose().expand(2, 7), pose().expand(2, 7))
+    assert out["sensors"].item() == pytest.approx(5 * 0.25 / 2, rel=1e-6)
+    q = torch.tensor([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    preds = torch.cat([torch.zeros(2, 3), torch.tensor([[2.0, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0]])], -1)  # each right, scaled
+    c = forward_model_contact_loss(torch.zeros(2, 3), torch.zeros(2, 3), touch, preds, torch.cat([torch.zeros(2, 3), q], -1))
+    assert c["rot"].item() == pytest.approx(0.0, abs=1e-6)
+    at = forward_model_metrics(torch.tensor([[CONTACT_THRESHOLD, 0.0]]), torch.tensor([[0.0, 0.0]]), pose(), pose())
+    assert math.isnan(at["contact_precision"])  # exactly at the threshold: no contact predicted
