@@ -19,7 +19,7 @@ import json
 from importlib import resources
 from pathlib import Path
 
-from torchhand.training.checkpoint import ZOO_PREFIX, load_checkpoint, save_checkpoint
+from torchhand.training.checkpoint import ZOO_PREFIX, load_checkpoint, run_dir_of, save_checkpoint
 
 ZOO_DIR = Path(str(resources.files("torchhand.models"))) / "zoo"
 
@@ -80,7 +80,7 @@ def evaluation_of_run(checkpoint: str | Path, *, seed: int | None = None) -> dic
 
     payload = load_checkpoint(checkpoint)
     meta = payload["meta"]
-    data = json.loads((Path(checkpoint).resolve().parent.parent / "eval.json").read_text())
+    data = json.loads((run_dir_of(checkpoint) / "eval.json").read_text())
     res = data["results"][meta["object"]]
     run_seed = _run_seed(meta) if seed is None else seed
     return {"task": meta["task"], "object": meta["object"], "metric": METRIC_NAMES[meta["task"]],

@@ -35,8 +35,13 @@ from torchhand.transforms import state_layout_of
 def _torch_threads(cfg, collecting: bool) -> None:
     """While the native backend collects, its rollout pool has the cores and torch (a small MLP
     forward per step) gets one thread; the gradient updates get them all."""
-    cores = int(cfg.get("torch_threads") or os.cpu_count() or 1)
-    torch.set_num_threads(1 if collecting and cfg.env.backend == "native" else cores)
+    torch.set_num_threads(1 if collecting and cfg.env.backend == "native" else update_threads(cfg))
+
+
+def update_threads(cfg) -> int:
+    """The torch thread count of the gradient updates: ``torch_threads``, else every core. It is
+    what decides whether a rerun reproduces bit for bit, so provenance records it."""
+    return int(cfg.get("torch_threads") or os.cpu_count() or 1)
 
 
 def _worker_env(cfg_container: dict, seed: int):
@@ -120,7 +125,7 @@ def _payload(cfg, agent, env, frames: int) -> dict:
             "frames": frames,
             "total_frames": int(cfg.total_frames),
             "config": OmegaConf.to_yaml(cfg),
-            "provenance": provenance(torch_threads=int(cfg.get("torch_threads") or os.cpu_count() or 1)),
+            "provenance": provenance(torch_threads=update_threads(cfg)),
         },
         "modules": modules,
         "optimizers": {name: o.state_dict() for name, o in agent.optimizers().items()},
@@ -158,7 +163,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     agent_kind(cfg.algo)  # an unknown algo fails here, before fit_budget sizes batches per agent
     cfg, notes = fit_budget(cfg)
     # what reproduces the numbers: versions, the commit imported, the update thread count
-    started_with = provenance(torch_threads=int(cfg.get("torch_threads") or os.cpu_count() or 1))
+    started_with = provenance(torch_threads=update_threads(cfg))
     run, resume_from = _resolve_start(cfg)
     torch.manual_seed(cfg.seed)
     task = cfg.task.name
