@@ -181,3 +181,35 @@ def test_object_pushed_off_the_hand_falls_below_the_threshold():
         heights.append(td[keys.OBJECT_POSE][2].item())
     assert min(heights) < env.hand.rest_height - env.hand.drop_threshold
     assert all(math.isfinite(h) for h in heights)
+
+
+def test_joint_helpers_read_mujoco_addresses_on_any_mujoco():
+    """The corrected gymnasium-robotics helpers (torchhand.envs.gym_compat) give every joint of the
+    model its own qpos/qvel entries, as MuJoCo's address tables say, whatever the MuJoCo version;
+    and the gym env calls them (upstream's fail on MuJoCo >= 3.12)."""
+    from torchhand.envs.gym_compat import JOINT_SAFE_UTILS as utils
+
+    hand = hand_model("cube")
+    model = hand.model
+    data = mujoco.MjData(model)
+    data.qpos[:] = np.arange(model.nq) / 10
+    data.qvel[:] = -np.arange(model.nv) / 10
+    widths = {mujoco.mjtJoint.mjJNT_FREE: (7, 6), mujoco.mjtJoint.mjJNT_HINGE: (1, 1), mujoco.mjtJoint.mjJNT_SLIDE: (1, 1)}
+    for j in range(model.njnt):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+        nq, nv = next(w for t, w in widths.items() if int(t) == int(model.jnt_type[j]))
+        qa, va = model.jnt_qposadr[j], model.jnt_dofadr[j]
+        np.testing.assert_array_equal(utils.get_joint_qpos(model, data, name), data.qpos[qa:qa + nq])
+        np.testing.assert_array_equal(utils.get_joint_qvel(model, data, name), data.qvel[va:va + nv])
+    pose = np.array([0.9, 0.8, 0.3, 0.0, 1.0, 0.0, 0.0])
+    utils.set_joint_qpos(model, data, "object:joint", pose)
+    utils.set_joint_qvel(model, data, "object:joint", np.ones(6))
+    np.testing.assert_array_equal(data.qpos[hand.object_qpos_adr], pose)
+    with pytest.raises(ValueError, match="incorrect shape object:joint"):
+        utils.set_joint_qpos(model, data, "object:joint", np.zeros(3))
+    with pytest.raises(ValueError, match="'robot0:nope' is not part of the model"):
+        utils.get_joint_qpos(model, data, "robot0:nope")
+    qpos, qvel = utils.robot_get_obs(model, data, [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)])
+    assert qpos.shape == qvel.shape == (hand.n_joints,)
+    env = make_base_env("cube", backend="gym", seed=0)
+    assert env.base_env._env.unwrapped._utils is utils

@@ -1,5 +1,7 @@
 """Transform contracts (TorchRL style) with a recording env that shows what the base env received."""
 
+import ast
+
 import numpy as np
 import pytest
 import torch
@@ -246,3 +248,133 @@ def test_state_concat_errors():
     env = TransformedEnv(RecordingEnv(HAND), StateConcat([keys.TOUCH, keys.GOAL_QUAT]))
     with pytest.raises(ValueError, match="the env has no \\['goal_quat'\\]"):
         env.observation_spec
+
+
+# --- values the mutation run found unpinned (benchmarks/results/mutation_score.json) -----------
+def test_delta_clips_out_of_range_actions_and_scales_by_each_half_range():
+    """An action outside [-1, 1] moves a target by at most max_delta half ranges, and the step is
+    ``max_delta * a * (high - low) / 2`` of the inner action's own bounds (here [0, 4]: half range 2)."""
+    from torchrl.data import Bounded
+
+    raw = RecordingEnv(HAND)
+    raw.action_spec = Bounded(0.0, 4.0, shape=(20,))
+    env = TransformedEnv(raw, DeltaActionClip(0.1))
+    raw.overrides = {keys.ACTUATOR_POS: torch.full((20,), 2.0)}  # mid-range: room both ways
+    td = env.reset()
+    raw.overrides = {}
+    torch.testing.assert_close(td[keys.CTRL_TARGET], torch.full((20,), 2.0))
+    actions = torch.tensor([0.5, 3.0, -7.0, -1.0]).repeat_interleave(5)
+    td["action"] = actions
+    sent = env.step(td)["next"][keys.CTRL_TARGET]
+    expected = 2.0 + 0.1 * actions.clamp(-1, 1) * 2.0
+    torch.testing.assert_close(sent, expected)
+    torch.testing.assert_close(raw.received[-1], expected)
+    assert sent[5:10].eq(2.2).all() and sent[10:15].eq(1.8).all()  # +3 and -7 count as +1 and -1
+
+
+def test_delta_needs_a_bounded_action():
+    from torchrl.data import Unbounded
+
+    raw = RecordingEnv(HAND)
+    raw.action_spec = Unbounded(shape=(20,))
+    with pytest.raises(TypeError, match="needs a bounded action below it; got Unbounded"):
+        TransformedEnv(raw, DeltaActionClip(0.1)).action_spec
+
+
+def test_synergy_clips_targets_and_coordinates():
+    """Where the rest control plus the synergy displacement leaves [-1, 1], the target is clipped to
+    the control range; an actuator position off the synergy set reads as z clipped to [-1, 1]."""
+    for sign in (1.0, -1.0):
+        rest = torch.full((20,), 0.95 * sign)  # near the limit the displacement pushes towards
+        raw = RecordingEnv(HAND, rest_ctrl=rest)
+        proj = SynergyProjection("human")
+        env = TransformedEnv(raw, proj)
+        td = env.reset()
+        z = torch.full((6,), sign)
+        td["action"] = z * 3.0  # z itself is clamped to [-1, 1] first
+        env.step(td)
+        expected = (rest + proj.synergy.matrix @ z).clamp(-1.0, 1.0)
+        torch.testing.assert_close(raw.received[-1], expected)
+        bound = raw.received[-1] * sign
+        assert bound.max() == 1.0 and bound.min() < 1.0  # the clip binds on some entries, not all
+        for far in (50.0, -50.0):
+            raw.overrides = {keys.ACTUATOR_POS: rest + proj.synergy.matrix @ torch.full((6,), far)}
+            torch.testing.assert_close(env.reset()[keys.SYNERGY_POS], torch.full((6,), 1.0 if far > 0 else -1.0))
+
+
+def test_synergy_without_rest_ctrl_uses_the_offset_alone():
+    """A base env that does not observe ``rest_ctrl`` (a user's own) gets ``offset + matrix @ z``."""
+    from tensordict import TensorDict
+
+    proj = SynergyProjection("adhoc")
+    z = torch.linspace(-0.9, 0.9, 7)
+    out = proj._inv_call(TensorDict({"action": z}, []))
+    torch.testing.assert_close(out["action"], (proj.synergy.offset + proj.synergy.matrix @ z).clamp(-1, 1))
+    position = proj.synergy.offset + proj.synergy.matrix @ z
+    read = proj._call(TensorDict({keys.ACTUATOR_POS: position}, []))[keys.SYNERGY_POS]
+    torch.testing.assert_close(read, z, atol=1e-5, rtol=0)
+
+
+def test_synergy_width_error_names_both_widths():
+    stacked = TransformedEnv(RecordingEnv(HAND), Compose(SynergyProjection("adhoc"), SynergyProjection("human")))
+    with pytest.raises(ValueError, match="SynergyProjection maps to 20 actuators but the env below it expects 7-D actions"):
+        stacked.action_spec
+
+
+def test_synergy_names_and_inputs():
+    assert make_synergy("adhoc").name == "adhoc"
+    for name in ("adhoc", "human", "full18", "full20"):
+        assert make_synergy(name).hold.dtype == torch.bool, name
+    human = make_synergy("human", num_synergies=3)
+    assert human.name == "human" and human.input_names == ("human_0", "human_1", "human_2")
+    user = make_synergy(torch.eye(20)[:2])
+    assert user.name == "matrix" and user.input_names == ("matrix_0", "matrix_1")
+    assert make_synergy("full18", num_synergies=18).num_synergies == 18  # its one allowed k is accepted
+    with pytest.raises(ValueError, match="'full18' has exactly 18 inputs"):
+        make_synergy("full18", num_synergies=6)
+    with pytest.raises(ValueError, match="choose one of: 'adhoc', 'human', 'full18', 'full20', or pass a k x 20 matrix"):
+        make_synergy("pca")
+
+
+def test_state_concat_reads_nested_observations():
+    """Nested observation keys (a task's ``reward_terms``) can be part of the state, and the error
+    for a missing key lists every observation leaf, nested ones spelled as tuples."""
+    from torchhand.tasks import LiftTask
+
+    env = TransformedEnv(RecordingEnv(HAND), Compose(LiftTask(HAND), StateConcat([keys.TOUCH, ("reward_terms", "height")])))
+    check_env_specs(env)
+    td = env.reset()
+    torch.testing.assert_close(td[keys.STATE], torch.cat([td[keys.TOUCH], td["reward_terms", "height"]]))
+    bad = TransformedEnv(RecordingEnv(HAND), Compose(LiftTask(HAND), StateConcat([keys.TOUCH, keys.GOAL_QUAT])))
+    with pytest.raises(ValueError) as err:
+        bad.observation_spec
+    listed = ast.literal_eval(str(err.value).split("its observations are ")[1])
+    assert "('reward_terms', 'height')" in listed and "touch" in listed
+    assert "reward_terms" not in listed  # leaves only: the nested Composite itself is not an observation
+
+
+def test_spec_bounds_of_the_policy_side():
+    """What the policy sees: actions in [-1, 1] over both transforms, ``synergy_pos`` in [-1, 1]."""
+    env = TransformedEnv(RecordingEnv(HAND), Compose(SynergyProjection("adhoc"), DeltaActionClip(0.1)))
+    for spec in (env.action_spec, env.observation_spec[keys.SYNERGY_POS], env.base_env.action_spec):
+        assert (spec.space.low == -1).all() and (spec.space.high == 1).all(), spec
+    syn_only = TransformedEnv(RecordingEnv(HAND), SynergyProjection("adhoc"))
+    assert (syn_only.action_spec.space.low == -1).all() and (syn_only.action_spec.space.high == 1).all()
+    target = env.observation_spec[keys.CTRL_TARGET]
+    assert target.shape == (7,) and (target.space.low == -1).all() and (target.space.high == 1).all()
+
+
+def test_state_layout_needs_a_state_concat():
+    from torchhand.transforms import state_layout_of
+
+    with pytest.raises(ValueError, match="this env has no StateConcat transform: build it with torchhand.make_env or append StateConcat"):
+        state_layout_of(TransformedEnv(RecordingEnv(HAND), SynergyProjection("adhoc")))
+
+
+def test_state_layout_found_at_any_depth():
+    from torchhand.transforms import state_layout_of
+
+    inner = TransformedEnv(RecordingEnv(HAND), StateConcat([keys.TOUCH, keys.ACTUATOR_POS]))  # a single transform
+    assert state_layout_of(inner) == [("touch", 92), ("actuator_pos", 20)]
+    outer = TransformedEnv(inner, SynergyProjection("adhoc"))  # wrapped again by user code
+    assert state_layout_of(outer) == [("touch", 92), ("actuator_pos", 20)]

@@ -303,3 +303,54 @@ def test_stabilize_wrist_is_a_random_walk():
     td[keys.ACTION] = torch.ones(n, 20)
     env.step(td)
     assert (raw.received[-1][:, torch.as_tensor(HAND.wrist_index)] < 1).all()
+
+
+# --- the per-episode reset of the gym backend -----------------------------------------------------
+def _reference_reset(model, qpos, ctrl):
+    """The documented procedure, step by step from MuJoCo calls: the drawn pose at rest, a fresh
+    warm start, the settle (10 env steps of 20 substeps holding the rest control), then the
+    settled state's sensors from a zero warm start."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    data.ctrl[:] = ctrl
+    mujoco.mj_step(model, data, nstep=10 * 20)
+    data.qacc_warmstart[:] = 0.0
+    mujoco.mj_forward(model, data)
+    return data
+
+
+def test_reset_sim_starts_every_episode_from_a_clean_state():
+    """Whatever the previous episode left in MjData (time, velocities, warm start, controls), the
+    next one starts exactly as on fresh data."""
+    from torchhand.envs.reset import reset_sim
+
+    model = HAND.model
+    options = ResetOptions(randomize_position=True, randomize_orientation=True)
+    qpos, ctrl = sample_starts(HAND, model.qpos0.copy(), options, np.random.default_rng(5), 1)
+    ref = _reference_reset(model, qpos[0], ctrl[0])
+    dirty = mujoco.MjData(model)
+    dirty.ctrl[:] = HAND.ctrl_high
+    mujoco.mj_step(model, dirty, nstep=300)  # a previous episode: moving, warm-started, late in time
+    dirty.qvel[:] += 0.5
+    if model.na:
+        dirty.act[:] = 0.3
+    assert dirty.time > 0 and np.abs(dirty.qacc_warmstart).max() > 0
+    ok, rest = reset_sim(HAND, dirty, model.qpos0.copy(), options, np.random.default_rng(5))
+    assert ok
+    np.testing.assert_array_equal(rest, ctrl[0])
+    assert dirty.time == pytest.approx(10 * 20 * model.opt.timestep, abs=1e-12)
+    for field in ("qpos", "qvel", "ctrl", "sensordata", "site_xpos"):
+        np.testing.assert_array_equal(getattr(dirty, field), getattr(ref, field), err_msg=field)
+
+
+def test_reset_sim_reports_an_object_that_fell():
+    from torchhand.envs.reset import reset_sim
+
+    model = HAND.model
+    beside = model.qpos0.copy()
+    beside[HAND.object_qpos_adr[0]] += 1.0  # start the object 1 m beside the hand: it falls freely
+    ok, _ = reset_sim(HAND, mujoco.MjData(model), beside, ResetOptions(), np.random.default_rng(0))
+    assert not ok
+    ok, _ = reset_sim(HAND, mujoco.MjData(model), model.qpos0.copy(), ResetOptions(), np.random.default_rng(0))
+    assert ok

@@ -16,5 +16,7 @@ plan:
     lift: [task=lift]
     # not in the thesis: the tuned recipe (conf/algo/ppo_tuned.yaml and the settings its study chose)
     lift_tuned: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-  compare: [[lift_tuned, lift]]   # probability of improvement, seed for seed (report.md)
+    # the same recipe on explore, unchanged (the lift study's winner; is one set enough for both?)
+    explore_tuned: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
+  compare: [[lift_tuned, lift], [explore_tuned, explore]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []

@@ -1,1 +1,2 @@
+# no logging (the run directory still gets checkpoints and eval.json)
 backend: none

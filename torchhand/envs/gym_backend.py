@@ -2,7 +2,8 @@
 
 The gymnasium-robotics env class is used as registered (same kwargs as its id), with one change:
 its ``_reset_sim`` is replaced by :func:`torchhand.envs.reset.reset_sim`, because the thesis's
-initial-pose randomization and wrist option differ from what gymnasium-robotics draws. TorchRL's
+initial-pose randomization and wrist option differ from what gymnasium-robotics draws; and its
+MuJoCo helpers are the corrected ones of :mod:`torchhand.envs.gym_compat` (MuJoCo >= 3.12). TorchRL's
 ``GymWrapper`` turns it into an ``EnvBase`` and :class:`HandObservation` splits its 153-D vector
 into named float32 keys.
 """
@@ -22,6 +23,7 @@ from torchrl.envs import EnvBase, GymWrapper, Transform
 
 from torchhand import keys
 from torchhand.envs.constants import OBJECTS, TOUCH_MODES
+from torchhand.envs.gym_compat import JOINT_SAFE_UTILS
 from torchhand.envs.model import MAX_SPEED, HandModel, check_finite_action, import_gymnasium_robotics
 from torchhand.envs.reset import ResetOptions, reset_sim
 
@@ -55,6 +57,11 @@ class _ThesisReset:
         obs_spaces[REST_CTRL_OBS] = spaces.Box(-np.inf, np.inf, shape=(self.hand.nu,), dtype="float64")
         obs_spaces[SIM_RESET_OBS] = spaces.Box(0.0, 1.0, shape=(1,), dtype="float64")
         self.observation_space = spaces.Dict(obs_spaces)
+
+    def _initialize_simulation(self):
+        # gymnasium-robotics' joint helpers fail on MuJoCo >= 3.12: use the corrected ones (gym_compat).
+        self._utils = JOINT_SAFE_UTILS
+        super()._initialize_simulation()
 
     def _reset_sim(self):
         ok, ctrl = reset_sim(self.hand, self.data, self.initial_qpos, self._reset_options, self.np_random)

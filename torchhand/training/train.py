@@ -29,7 +29,7 @@ from torchhand.training.evaluate import evaluate_policy, format_table, write_eva
 from torchhand.training.health import action_saturation, is_finite_state
 from torchhand.training.interrupt import GracefulStop, Interrupted
 from torchhand.training.policy import eval_env, evaluate_run, load_policy_into
-from torchhand.training.logging import RunLogger
+from torchhand.training.logging import make_run_logger
 from torchhand.transforms import state_layout_of
 
 def _torch_threads(cfg, collecting: bool) -> None:
@@ -184,7 +184,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         load_policy_into(start, agent, env, with_optimizers=False)
 
     total = int(cfg.total_frames)
-    logger = RunLogger(run.dir, enabled=cfg.logger.backend == "tensorboard", purge_step=frames or None)
+    logger = make_run_logger(cfg, run.dir, purge_step=frames or None)
     if frames == 0:
         logger.text("config", OmegaConf.to_yaml(cfg))
     metric_key = TASKS[task].metric_key
@@ -337,7 +337,7 @@ def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
     renderer.close()
     mp4 = write_video(shots, run.dir / "videos" / f"eval_{frames:09d}.mp4")
     gif = write_video(shots[::2], run.dir / "videos" / f"eval_{frames:09d}.gif", fps=12)
-    logger.gif("eval/video", gif.read_bytes(), shots[0].shape, frames)
+    logger.gif("eval/video", gif.read_bytes(), shots[0].shape, frames, path=gif)
     print(f"  video: {mp4}")
 
 
@@ -349,4 +349,6 @@ def _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, result
         print("fitted to the budget: " + "; ".join(notes))
     print(f"\n{format_table(cfg.task.name, results)}\n")
     print(f"run directory: {run.dir}\n  checkpoints: {run.checkpoints}\n  evaluation: {run.eval_json}")
-    print(f"  tensorboard --logdir {run.dir}" if cfg.logger.backend == "tensorboard" else "  (logging off)")
+    where = {"tensorboard": f"tensorboard --logdir {run.dir}", "csv": f"{run.dir / 'csv'}", "wandb": f"W&B ({cfg.logger.get('mode', 'online')}), files in {run.dir / 'wandb'}",
+             "mlflow": f"MLflow, {cfg.logger.get('tracking_uri') or 'sqlite:///' + str(run.dir / 'mlflow.db')}", "none": "(logging off)"}
+    print(f"  logs: {where.get(cfg.logger.backend, cfg.logger.backend)}")

@@ -9,6 +9,7 @@ from torchrl.data import Composite
 from torchrl.envs import CatTensors
 
 from torchhand import keys
+from torchhand.transforms.walk import transforms_of
 
 #: Eq. (3.3): touch now and one step back, object pose and velocity, joint angles and velocities.
 DEFAULT_LAYOUT: tuple[str, ...] = (
@@ -82,7 +83,7 @@ def state_layout_of(env) -> list[tuple[str, int]]:
         >>> state_layout_of(make_env("lift", "cube"))[:2]
         [('touch', 92), ('touch_prev', 92)]
     """
-    concat = next((t for t in env.transform if isinstance(t, StateConcat)), None)
+    concat = next((t for t in transforms_of(env) if isinstance(t, StateConcat)), None)
     if concat is None:
         raise ValueError("this env has no StateConcat transform: build it with torchhand.make_env or append StateConcat()")
     spec = env.observation_spec

@@ -12,6 +12,7 @@ from torchrl.envs import Transform
 from torchhand import keys
 from torchhand.envs.model import HandModel
 from torchhand.synergies import Synergy, make_synergy
+from torchhand.transforms.walk import transforms_of
 
 
 class SynergyProjection(Transform):
@@ -100,11 +101,7 @@ class SynergyProjection(Transform):
         if getattr(self, "_order_checked", False):
             return
         self._order_checked = True
-        env, below = self.parent, []
-        while env is not None and hasattr(env, "transform"):
-            below += list(env.transform) if hasattr(env.transform, "__iter__") else [env.transform]
-            env = getattr(env, "base_env", None)
-        if any(isinstance(t, DeltaActionClip) for t in below):
+        if any(isinstance(t, DeltaActionClip) for t in transforms_of(self.parent)):
             warnings.warn(
                 "DeltaActionClip sits below SynergyProjection (appended before it): it would integrate the "
                 "20 projected targets as deltas, so the synergy couplings hold only in increments, not in "
