@@ -30,6 +30,7 @@ from torchhand.training.health import action_saturation, is_finite_state
 from torchhand.training.interrupt import GracefulStop, Interrupted
 from torchhand.training.policy import eval_env, evaluate_run, load_policy_into
 from torchhand.training.logging import make_run_logger
+from torchhand.training.schema import validate
 from torchhand.transforms import state_layout_of
 
 def _torch_threads(cfg, collecting: bool) -> None:
@@ -157,9 +158,12 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     there: an exception it raises ends the run cleanly and propagates).
 
     Raises:
+        ConfigError: config values of the wrong type or out of range (all of them, one per line),
+            before anything is built.
         TrainingDiverged: ``max_skipped_updates`` updates in a row were non-finite; the last good
             checkpoint is kept and named in the message.
     """
+    validate(cfg)
     agent_kind(cfg.algo)  # an unknown algo fails here, before fit_budget sizes batches per agent
     cfg, notes = fit_budget(cfg)
     # what reproduces the numbers: versions, the commit imported, the update thread count

@@ -1,0 +1,191 @@
+"""What each config value may be: types and ranges checked before anything runs.
+
+Hydra checks that an override names a key that exists; it does not know that ``seed`` is a
+non-negative integer or that ``env.num_envs=0`` cannot train. :func:`validate` does, for every key
+of the training config, and reports all mistakes at once, one line each naming the key, the value
+and what is allowed. ``recipes.*`` turn the :class:`ConfigError` into that message and exit
+status 2, without a Python traceback; library callers of :func:`~torchhand.training.train` get
+the exception.
+
+A rule table rather than Hydra structured configs: the groups' options differ in their keys (PPO
+and SAC, each task's options), which a dataclass schema would have to spell out per option and
+which Hydra already guards, while the ranges (which a schema cannot express) are what users get
+wrong.
+
+Examples:
+    >>> from omegaconf import OmegaConf
+    >>> validate(OmegaConf.create({"seed": 0, "env": {"num_envs": 32}}))
+    >>> validate(OmegaConf.create({"seed": "abc", "env": {"num_envs": 0}}))
+    Traceback (most recent call last):
+      ...
+    torchhand.training.schema.ConfigError: 2 config values are not allowed:
+      seed='abc': an integer >= 0 (the run's random seed), e.g. seed=0
+      env.num_envs=0: an integer >= 1 or null (hands stepped together), e.g. env.num_envs=32
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+
+class ConfigError(ValueError):
+    """A config value of the wrong type or out of range (every such value, one per line)."""
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One key's allowed values: ``kind`` (``int``, ``float``, ``bool``, ``choice``, ``ints``),
+    bounds, whether null is allowed, and an example value for the message."""
+
+    kind: str
+    what: str
+    example: Any
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    nullable: bool = False
+    choices: tuple = ()
+
+    def allowed(self) -> str:
+        if self.kind == "bool":
+            text = "true or false"
+        elif self.kind == "choice":
+            text = "one of " + ", ".join(map(str, self.choices))
+        else:
+            noun = {"int": "an integer", "float": "a number", "ints": "a list of integers"}[self.kind]
+            bounds = []
+            if self.low is not None:
+                bounds.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+            if self.high is not None:
+                bounds.append(f"<= {self.high:g}")
+            text = f"{noun} {' and '.join(bounds)}".strip()
+            if self.kind == "ints":
+                text = f"{noun}, each {' and '.join(bounds)}, at least one" if bounds else f"{noun}, at least one"
+        return f"{text}{' or null' if self.nullable else ''} ({self.what})"
+
+    def check(self, value) -> bool:
+        if value is None:
+            return self.nullable
+        if self.kind == "bool":
+            return isinstance(value, bool)
+        if self.kind == "choice":
+            return value in self.choices
+        if self.kind == "ints":
+            return isinstance(value, (list, tuple)) and len(value) > 0 and all(self._number(v, integer=True) for v in value)
+        return self._number(value, integer=self.kind == "int")
+
+    def _number(self, value, *, integer: bool) -> bool:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return False
+        if integer and not isinstance(value, int):
+            return False
+        if not math.isfinite(value):
+            return False
+        if self.low is not None and (value <= self.low if self.low_open else value < self.low):
+            return False
+        return self.high is None or value <= self.high
+
+
+def _int(what, example, low=None, **kw):
+    return Rule("int", what, example, low=low, **kw)
+
+
+def _num(what, example, low=None, high=None, **kw):
+    return Rule("float", what, example, low=low, high=high, **kw)
+
+
+def _bool(what):
+    return Rule("bool", what, "true")
+
+
+def _choice(what, choices):
+    return Rule("choice", what, choices[0], choices=tuple(choices))
+
+
+#: every checked key of the training config; keys a config does not have are skipped
+RULES: dict[str, Rule] = {
+    "seed": _int("the run's random seed", 0, 0),
+    "total_frames": _int("frames to train", 700000, 1),
+    "eval_episodes": _int("episodes of the final evaluation", 20, 1),
+    "eval_every": _int("frames between intermediate evaluations, 0 for none", 0, 0),
+    "eval_every_episodes": _int("episodes per intermediate evaluation", 32, 1),
+    "max_skipped_updates": _int("non-finite updates in a row before the run stops, 0 for never", 50, 0),
+    "checkpoint_every": _int("frames between checkpoints", 50000, 1),
+    "log_every": _int("collector batches between log writes", 1, 1),
+    "torch_threads": _int("threads for the updates; null for every core", 1, 1, nullable=True),
+    "resume": _bool("continue <run_dir>/checkpoints/last.pt"),
+    "progress": _bool("show a progress bar"),
+    "collect": _bool("record the run's transitions"),
+    "eval.video": _bool("render the trained policy"),
+    "eval.video_episodes": _int("episodes in the video", 1, 1),
+    "collector.num_workers": _int("collector processes", 1, 1),
+    "collector.backend": _choice("where experience is collected", ["process", "ray"]),
+    "env.num_envs": _int("hands stepped together", 32, 1, nullable=True),
+    "env.num_threads": _int("rollout threads; null for one per core", 2, 1, nullable=True),
+    "env.max_delta": _num("largest target change per step, a fraction of each half range", 0.1, 0, 2, low_open=True),
+    "env.control": _choice("relative or absolute targets", ["delta", "absolute"]),
+    "env.touch": _choice("touch sensor mode", ["continuous", "boolean", "log"]),
+    "env.backend": _choice("physics backend", ["native", "gym"]),
+    "env.obs_norm": _bool("running mean/std of the state"),
+    "algo.hidden_sizes": Rule("ints", "units per hidden layer", "[256,256]", low=1),
+    "algo.frames_per_batch": _int("frames per collector batch", 4096, 1),
+    "algo.minibatch_size": _int("frames per PPO minibatch", 512, 1),
+    "algo.epochs": _int("PPO epochs per batch", 10, 1),
+    "algo.max_grad_norm": _num("gradient clipping norm; null for none", 0.5, 0, low_open=True, nullable=True),
+    "algo.anneal_lr": _bool("decay the learning rate linearly to 0"),
+    "algo.gae.gamma": _num("discount", 0.99, 0, 1),
+    "algo.gae.lmbda": _num("GAE lambda", 0.95, 0, 1),
+    "algo.loss.clip_epsilon": _num("PPO clip range", 0.2, 0, low_open=True),
+    "algo.loss.entropy_coeff": _num("entropy bonus weight", 0.0, 0),
+    "algo.loss.critic_coeff": _num("critic loss weight", 0.25, 0),
+    "algo.optimizer.lr": _num("learning rate", 3.0e-4, 0, low_open=True),
+    "algo.gamma": _num("discount", 0.99, 0, 1),
+    "algo.batch_size": _int("SAC batch size", 256, 1),
+    "algo.buffer_size": _int("replay buffer size (frames)", 10000, 1),
+    "algo.init_random_frames": _int("random-action frames before SAC updates", 25600, 0),
+    "algo.utd_ratio": _num("gradient updates per collected frame", 1.0, 0, low_open=True),
+    "algo.target_update.eps": _num("target network decay", 0.995, 0, 1),
+    "synergy.num_synergies": _int("synergy inputs", 6, 1, nullable=True),
+    "task.options.max_steps": _int("steps per episode", 100, 1),
+    "fm.enabled": _bool("feed the policy the forward model's latent"),
+    "fm.critic": _choice("the critic's input", ["state", "latent"]),
+}
+
+
+_MISSING = object()
+
+
+def problems(cfg: DictConfig, rules: dict[str, Rule] | None = None) -> list[str]:
+    """One line per value of ``cfg`` that ``rules`` (default :data:`RULES`) does not allow."""
+    out = []
+    for key, rule in (rules or RULES).items():
+        value = _select(cfg, key)
+        if value is _MISSING or rule.check(value):
+            continue
+        out.append(f"{key}={value!r}: {rule.allowed()}, e.g. {key}={rule.example}")
+    return out
+
+
+def _select(cfg: DictConfig, key: str):
+    """The resolved value at ``key``, or ``_MISSING`` where the config has no such key."""
+    if OmegaConf.select(cfg, key, default=_MISSING, throw_on_missing=False) is _MISSING:
+        return _MISSING
+    value = OmegaConf.select(cfg, key, throw_on_resolution_failure=False)
+    if isinstance(value, DictConfig):
+        return _MISSING
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_list(value) else value
+
+
+def validate(cfg: DictConfig) -> None:
+    """Raise :class:`ConfigError` listing every value of ``cfg`` that :data:`RULES` does not allow."""
+    found = problems(cfg)
+    if found:
+        head = "1 config value is not allowed" if len(found) == 1 else f"{len(found)} config values are not allowed"
+        raise ConfigError(f"{head}:\n  " + "\n  ".join(found))
+
+
+__all__ = ["ConfigError", "RULES", "Rule", "problems", "validate"]
