@@ -1,15 +1,10 @@
-"""Evaluate a checkpoint: ``python -m recipes.evaluate checkpoint=PATH object=pen episodes=100``."""
+"""Evaluate a checkpoint: ``python -m recipes.evaluate checkpoint=PATH object=pen episodes=100``
+(installed: ``torchhand-evaluate``)."""
 
-import hydra
-from omegaconf import DictConfig
+from torchhand.cli import hydra_entry, run_evaluate
+from torchhand.conf import CONF_DIR
 
-from torchhand.training import evaluate_checkpoint
-
-
-@hydra.main(version_base="1.3", config_path="../conf/evaluate", config_name="evaluate")
-def main(cfg: DictConfig) -> None:
-    evaluate_checkpoint(cfg.checkpoint, object=cfg.object, episodes=cfg.episodes, seed=cfg.seed, out=cfg.out)
-
+main = hydra_entry(run_evaluate, str(CONF_DIR / "evaluate"), "evaluate", "evaluate")
 
 if __name__ == "__main__":
     main()

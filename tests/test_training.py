@@ -190,3 +190,37 @@ def test_two_local_collector_workers(tmp_path):
 def test_workers_refuse_per_worker_normalization(tmp_path):
     out = subprocess.run(train_cmd(tmp_path, "debug=smoke", "collector.num_workers=2"), cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert out.returncode != 0 and "env.obs_norm=false" in out.stderr
+
+
+def test_submitit_local_multirun(tmp_path):
+    """The code path Slurm uses (hydra-submitit-launcher: pickled jobs, a submitit folder, results
+    read back), on this machine with submitit_local: 2 jobs, both trained and evaluated."""
+    sweep = tmp_path / "sweep"
+    run(
+        [sys.executable, "-m", "recipes.train", "-m", "task=lift", "seed=0,1", "debug=smoke", "total_frames=512",
+         "eval_episodes=1", "logger=none", "torch_threads=1", "hydra/launcher=submitit_local",
+         "hydra.launcher.timeout_min=10", "hydra.launcher.cpus_per_task=1", f"hydra.sweep.dir={sweep}"],
+        timeout=900,
+    )
+    evals = sorted(sweep.rglob("eval.json"))
+    assert len(evals) == 2
+    assert [p.parent.name.split(",")[3] for p in evals] == ["seed=0", "seed=1"]  # one job per seed
+    assert list((sweep / ".submitit").rglob("*_result.pkl"))  # the results went through submitit's files
+
+
+def test_two_ray_collectors(tmp_path):
+    """collector.backend=ray: TorchRL's RayCollector with 2 remote collectors on a local Ray instance
+    (what a cluster gets with RAY_ADDRESS set), to the same final frame count."""
+    run(train_cmd(tmp_path, "task=stabilize", "object=cube", "debug=smoke", "total_frames=2048", "env.obs_norm=false",
+                  "env.num_envs=4", "collector.num_workers=2", "collector.backend=ray", "eval_episodes=1", "torch_threads=1"),
+        timeout=900)
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 2048
+
+
+@pytest.mark.slow
+def test_ray_launcher_multirun(tmp_path):
+    """hydra/launcher=ray (hydra-ray-launcher on a local Ray instance): a 2-job multirun."""
+    sweep = tmp_path / "sweep"
+    run([sys.executable, "-m", "recipes.train", "-m", "hydra/launcher=ray", "seed=0,1", "task=lift", "debug=smoke",
+         "total_frames=512", "eval_episodes=1", "logger=none", "torch_threads=1", f"hydra.sweep.dir={sweep}"], timeout=900)
+    assert len(sorted(sweep.rglob("eval.json"))) == 2

@@ -30,7 +30,8 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+from torchhand.conf import CONF_DIR  # the package's configs (conf/ in a clone links there)
+
 KINDS = ("runs", "curriculum", "forward_model")
 #: command-line keys of recipes.experiment that must not reach the training runs
 EXPERIMENT_KEYS = ("budget", "seeds", "experiment_dir", "only")

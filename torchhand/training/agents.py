@@ -24,17 +24,51 @@ def _loss_terms(loss_td: TensorDictBase) -> dict[str, torch.Tensor]:
     return {k: v for k, v in loss_td.items() if k.startswith("loss_")}
 
 
-def _health(sums: dict[str, float], out: TensorDictBase, grad_norm: torch.Tensor) -> None:
-    """Accumulate the update's health scalars (``health/<name>``, logged as ``train/<name>``): the
-    gradient norm before clipping, and the policy entropy where the loss reports it (both TorchRL
-    losses do; not ``loss_entropy``, the weighted bonus, which stays a loss term)."""
-    sums["health/grad_norm"] = sums.get("health/grad_norm", 0.0) + grad_norm.item()
-    if "entropy" in out.keys():
-        sums["health/entropy"] = sums.get("health/entropy", 0.0) + out.get("entropy").mean().item()
+class _Stats:
+    """Per-step scalars kept as detached tensors and turned into Python floats once per update:
+    an ``.item()`` per term and step was a measurable share of a SAC step (benchmarks/update_throughput.py).
+    Averages are taken in float64, as the float sums they replace."""
+
+    def __init__(self):
+        self.values: dict[str, list[torch.Tensor]] = {}
+
+    def add(self, name: str, value: torch.Tensor) -> None:
+        self.values.setdefault(name, []).append(value.detach().reshape(()))
+
+    def add_step(self, terms: dict[str, torch.Tensor], out: TensorDictBase, grad_norm: torch.Tensor) -> None:
+        """The loss terms and the update's health scalars (``health/<name>``, logged as
+        ``train/<name>``): the gradient norm before clipping, and the policy entropy where the loss
+        reports it (both TorchRL losses do; not ``loss_entropy``, the weighted bonus, a loss term)."""
+        for k, v in terms.items():
+            self.add(k, v)
+        self.add("health/grad_norm", grad_norm)
+        if "entropy" in out.keys():
+            self.add("health/entropy", out.get("entropy").mean())
+
+    def averaged(self) -> dict[str, float]:
+        return {k.removeprefix("loss_"): float(torch.stack(v).double().mean()) for k, v in self.values.items()}
 
 
-def _averaged(sums: dict[str, float], n: int) -> dict[str, float]:
-    return {k.removeprefix("loss_"): v / max(1, n) for k, v in sums.items()}
+def _compiled(loss: torch.nn.Module, enabled: bool):
+    """The loss module's forward, through ``torch.compile`` where ``algo.compile=true`` (the loss
+    stays torchrl's; what compiles is its graph, backward included through AOTAutograd). Without a
+    working C++ compiler the first call fails: the message says how to turn it off."""
+    if not enabled:
+        return loss
+    compiled = torch.compile(loss)
+
+    def forward(batch):
+        try:
+            return compiled(batch)
+        except Exception as err:  # inductor's errors (no compiler, unsupported op) are long; say what to do
+            if "compile" in type(err).__module__ or "inductor" in str(type(err)).lower() or "C++ compiler" in str(err):
+                raise RuntimeError(
+                    f"algo.compile=true but torch.compile failed ({type(err).__name__}: {str(err).splitlines()[0]}). "
+                    "CPU compilation needs a C++ compiler (gcc or clang); run with algo.compile=false"
+                ) from err
+            raise
+
+    return forward
 
 
 class PPOAgent:
@@ -47,6 +81,9 @@ class PPOAgent:
         self.loss = instantiate(cfg.loss)(actor_network=self.actor, critic_network=self.critic)
         self.gae = instantiate(cfg.gae)(value_network=self.critic)
         self.optimizer = instantiate(cfg.optimizer)(self.loss.parameters())
+        # cached: walking the module tree for clip_grad_norm_ at every minibatch costs
+        self._params = [p for group in self.optimizer.param_groups for p in group["params"]]
+        self._loss = _compiled(self.loss, bool(cfg.get("compile", False)))
         self.lr = self.optimizer.param_groups[0]["lr"]
         self.buffer = ReplayBuffer(
             storage=LazyTensorStorage(cfg.frames_per_batch),
@@ -74,23 +111,21 @@ class PPOAgent:
             for group in self.optimizer.param_groups:
                 group["lr"] = self.lr * max(1.0 - progress, 0.0)
         n_minibatches = max(1, math.ceil(batch.numel() / self.cfg.minibatch_size))
-        sums: dict[str, float] = {}
+        sums = _Stats()
         skipped = 0
         for _ in range(self.cfg.epochs):
             for _ in range(n_minibatches):
-                out = self.loss(self.buffer.sample())
+                out = self._loss(self.buffer.sample())
                 terms = _loss_terms(out)
                 total = sum(terms.values())
                 self.optimizer.zero_grad()
                 total.backward()
-                norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)  # before clipping
+                norm = torch.nn.utils.clip_grad_norm_(self._params, self.cfg.max_grad_norm, foreach=True)  # before clipping
                 if not self.guard.step(norm, self.optimizer):
                     skipped += 1
                     continue
-                for k, v in terms.items():
-                    sums[k] = sums.get(k, 0.0) + v.item()
-                _health(sums, out, norm)
-        stats = _averaged(sums, self.cfg.epochs * n_minibatches - skipped)
+                sums.add_step(terms, out, norm)
+        stats = sums.averaged()
         stats["health/value_mean"] = batch.get("state_value").mean().item()  # the critic's V(s_t), written by GAE
         stats["lr"] = self.optimizer.param_groups[0]["lr"]
         stats["skipped_updates"] = float(skipped)
@@ -112,6 +147,10 @@ class SACAgent:
         self.optimizer_actor = make_opt(list(self.loss.actor_network_params.flatten_keys().values()))
         self.optimizer_critic = make_opt(list(self.loss.qvalue_network_params.flatten_keys().values()))
         self.optimizer_alpha = make_opt([self.loss.log_alpha])
+        self._optimizers = [self.optimizer_actor, self.optimizer_critic, self.optimizer_alpha]
+        # cached: walking the module tree for clip_grad_norm_ at every step costs
+        self._params = [p for opt in self._optimizers for group in opt.param_groups for p in group["params"]]
+        self._loss = _compiled(self.loss, bool(cfg.get("compile", False)))
         self.buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
         self.guard = UpdateGuard()
 
@@ -138,29 +177,25 @@ class SACAgent:
         if seen < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:
             return {}
         n = max(1, int(batch.numel() * self.cfg.utd_ratio))
-        sums: dict[str, float] = {}
+        sums = _Stats()
         skipped = 0
-        optimizers = list(self.optimizers().values())
         for _ in range(n):
-            out = self.loss(self.buffer.sample())
+            out = self._loss(self.buffer.sample())
             terms = _loss_terms(out)
             total = sum(terms.values())  # SACLoss detaches across terms: one backward trains all three
-            for opt in optimizers:
+            for opt in self._optimizers:
                 opt.zero_grad()
             total.backward()
-            norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm or float("inf"))
-            if not self.guard.step(norm, *optimizers):
+            norm = torch.nn.utils.clip_grad_norm_(self._params, self.cfg.max_grad_norm or float("inf"), foreach=True)
+            if not self.guard.step(norm, *self._optimizers):
                 skipped += 1
                 continue
             self.target_update.step()
-            for k, v in terms.items():
-                sums[k] = sums.get(k, 0.0) + v.item()
-            _health(sums, out, norm)
+            sums.add_step(terms, out, norm)
             # the actor loss is mean(alpha * log pi - min Q) and entropy = -mean(log pi) on the same
             # sample, so the mean of min Q over the batch's policy actions comes for free
-            q = -(out.get("loss_actor") + out.get("alpha") * out.get("entropy"))
-            sums["health/value_mean"] = sums.get("health/value_mean", 0.0) + q.mean().item()
-        stats = _averaged(sums, n - skipped)
+            sums.add("health/value_mean", -(out.get("loss_actor") + out.get("alpha") * out.get("entropy")).mean())
+        stats = sums.averaged()
         stats["alpha"] = self.loss.log_alpha.exp().item()
         stats["skipped_updates"] = float(skipped)
         return stats

@@ -137,6 +137,7 @@ RULES: dict[str, Rule] = {
     "algo.epochs": _int("PPO epochs per batch", 10, 1),
     "algo.max_grad_norm": _num("gradient clipping norm; null for none", 0.5, 0, low_open=True, nullable=True),
     "algo.anneal_lr": _bool("decay the learning rate linearly to 0"),
+    "algo.compile": _bool("torch.compile the loss step"),
     "algo.gae.gamma": _num("discount", 0.99, 0, 1),
     "algo.gae.lmbda": _num("GAE lambda", 0.95, 0, 1),
     "algo.loss.clip_epsilon": _num("PPO clip range", 0.2, 0, low_open=True),

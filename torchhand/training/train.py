@@ -71,6 +71,11 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Coll
     container = OmegaConf.to_container(cfg, resolve=True)
     seed = int(cfg.seed) + frames_done
     makers = [functools.partial(_worker_env, container, seed + 1000 * i) for i in range(workers)]
+    if cfg.collector.backend == "ray":
+        # RayCollector hands its own collectors' options through collector_kwargs (it refuses them
+        # as its own keywords); Ray starts a local instance unless RAY_ADDRESS names a cluster.
+        kwargs = {"auto_register_policy_transforms": common.pop("auto_register_policy_transforms")}
+        return Collector(makers, policy, backend="ray", num_collectors=workers, sync=True, collector_kwargs=kwargs, **common)
     return Collector(makers, policy, backend=cfg.collector.backend, num_collectors=workers, sync=True, **common)
 
 
@@ -298,7 +303,9 @@ def resume_command(cfg, run) -> str:
     record = run.dir / ".hydra" / "overrides.yaml"
     overrides = [str(o) for o in OmegaConf.load(record)] if record.is_file() else []
     kept = [o for o in overrides if not o.startswith(("resume=", "hydra.run.dir=", "checkpoint="))]
-    return " ".join(["python -m recipes.train", *kept, "resume=true", f"hydra.run.dir={run.dir}"])
+    # the command this run was started with: the installed one, or the recipe in a clone
+    prog = "torchhand-train" if Path(sys.argv[0]).name == "torchhand-train" else "python -m recipes.train"
+    return " ".join([prog, *kept, "resume=true", f"hydra.run.dir={run.dir}"])
 
 
 def _checkpoint(cfg, run, agent, env, frames: int) -> str | None:

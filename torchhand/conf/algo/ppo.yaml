@@ -8,6 +8,7 @@ minibatch_size: 512
 epochs: 10
 max_grad_norm: 0.5
 anneal_lr: true
+compile: false                     # torch.compile the loss step (benchmarks/update_throughput.py: measure before turning on)
 gae:
   _target_: torchrl.objectives.value.GAE
   _partial_: true

@@ -8,6 +8,7 @@ batch_size: 256
 buffer_size: 10000
 gamma: 0.99
 max_grad_norm: null
+compile: false                     # torch.compile the loss step (benchmarks/update_throughput.py: measure before turning on)
 loss:
   _target_: torchrl.objectives.SACLoss
   _partial_: true
