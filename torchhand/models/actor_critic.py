@@ -24,6 +24,14 @@ def make_actor(obs_key: str, obs_dim: int, action_spec: Bounded, hidden_sizes: S
         torch.Size([7])
     """
     act_dim = action_spec.shape[-1]
+    # The bounds of one hand: a batched env's spec repeats them per hand ([num_envs, k]), which
+    # broadcasts against a [num_envs, k] action but not against a replay minibatch (eager TanhNormal
+    # skips the check for unit bounds; torch.compile does not).
+    low, high = (b.reshape(-1, act_dim) for b in (action_spec.space.low, action_spec.space.high))
+    if (low == low[0]).all() and (high == high[0]).all():
+        low, high = low[0], high[0]
+    else:
+        low, high = action_spec.space.low, action_spec.space.high
     net = nn.Sequential(
         MLP(in_features=obs_dim, out_features=2 * act_dim, num_cells=list(hidden_sizes), activation_class=nn.Tanh),
         NormalParamExtractor(scale_mapping="biased_softplus_1.0"),
@@ -34,7 +42,7 @@ def make_actor(obs_key: str, obs_dim: int, action_spec: Bounded, hidden_sizes: S
         in_keys=["loc", "scale"],
         spec=action_spec,
         distribution_class=TanhNormal,
-        distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high},
+        distribution_kwargs={"low": low, "high": high},
         return_log_prob=True,
     )
 
