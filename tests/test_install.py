@@ -19,7 +19,11 @@ COMMANDS = ["torchhand-train", "torchhand-evaluate", "torchhand-render", "torchh
 def installed(tmp_path_factory):
     root = tmp_path_factory.mktemp("install")
     wheels = root / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(ROOT)],
+    import importlib.util
+
+    # build with this environment's setuptools where it has one (no download); else pip's isolated build
+    isolation = [] if importlib.util.find_spec("setuptools") is None else ["--no-build-isolation"]
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", *isolation, "-q", "-w", str(wheels), str(ROOT)],
                    check=True, capture_output=True, text=True, timeout=600)
     (wheel,) = wheels.glob("torchhand-*.whl")
     env_dir = root / "venv"
