@@ -35,8 +35,8 @@ BAD = [
     ("env.touch=binary", "env.touch='binary': one of continuous, boolean, log"),
     ("env.backend=mjx", "env.backend='mjx': one of native, gym"),
     ("env.obs_norm=maybe", "env.obs_norm='maybe': true or false"),
-    ("algo.optimizer.lr=0", "algo.optimizer.lr=0: a number > 0"),
-    ("algo.optimizer.lr=-1e-3", "algo.optimizer.lr=-0.001: a number > 0"),
+    ("algo.optimizer.lr=-1e-3", "algo.optimizer.lr=-0.001: a number >= 0"),
+    ("algo.optimizer.lr=nan", "algo.optimizer.lr=nan: a number >= 0"),
     ("algo.gae.gamma=1.5", "algo.gae.gamma=1.5: a number >= 0 and <= 1"),
     ("algo.loss.entropy_coeff=-0.1", "algo.loss.entropy_coeff=-0.1: a number >= 0"),
     ("algo.epochs=0", "algo.epochs=0: an integer >= 1"),
@@ -71,7 +71,7 @@ def test_sac_keys_are_checked_too():
 
 def test_every_mistake_is_reported_at_once():
     with pytest.raises(ConfigError) as err:
-        validate(make_cfg("seed=abc", "env.num_envs=0", "algo.optimizer.lr=0"))
+        validate(make_cfg("seed=abc", "env.num_envs=0", "algo.optimizer.lr=-1"))
     assert str(err.value).splitlines()[0] == "3 config values are not allowed:"
 
 

@@ -143,7 +143,7 @@ RULES: dict[str, Rule] = {
     "algo.loss.clip_epsilon": _num("PPO clip range", 0.2, 0, low_open=True),
     "algo.loss.entropy_coeff": _num("entropy bonus weight", 0.0, 0),
     "algo.loss.critic_coeff": _num("critic loss weight", 0.25, 0),
-    "algo.optimizer.lr": _num("learning rate", 3.0e-4, 0, low_open=True),
+    "algo.optimizer.lr": _num("learning rate; 0 freezes the weights", 3.0e-4, 0),
     "algo.gamma": _num("discount", 0.99, 0, 1),
     "algo.batch_size": _int("SAC batch size", 256, 1),
     "algo.buffer_size": _int("replay buffer size (frames)", 10000, 1),
