@@ -28,7 +28,7 @@ def agents(algo: str):
     return eager, compiled, batch
 
 
-@pytest.mark.parametrize("algo", ["sac", "ppo"])
+@pytest.mark.parametrize("algo", ["sac", pytest.param("ppo", marks=pytest.mark.slow)])
 def test_compiled_loss_equals_eager(algo):
     import torch._inductor.config as inductor
 

@@ -144,6 +144,7 @@ def test_wandb_run_is_named_tagged_and_offline(runs):
     assert run.run_id == (run_dir / ".wandb_run_id").read_text().strip()
 
 
+@pytest.mark.slow
 def test_resumed_run_continues_its_csv_and_wandb_run(tmp_path):
     """A resumed run drops the CSV rows a killed run wrote past its checkpoint (as TensorBoard's
     purge does) and logs into the same W&B run."""

@@ -192,6 +192,7 @@ def test_workers_refuse_per_worker_normalization(tmp_path):
     assert out.returncode != 0 and "env.obs_norm=false" in out.stderr
 
 
+@pytest.mark.slow
 def test_submitit_local_multirun(tmp_path):
     """The code path Slurm uses (hydra-submitit-launcher: pickled jobs, a submitit folder, results
     read back), on this machine with submitit_local: 2 jobs, both trained and evaluated."""
