@@ -53,3 +53,20 @@ def _compare(eager, compiled, batch):
         torch.testing.assert_close(terms_c[k], terms_e[k], rtol=1e-4, atol=1e-5, msg=k)
     torch.testing.assert_close(grads_c, grads_e, rtol=1e-3, atol=1e-5)
     assert grads_e.abs().max() > 0
+
+
+def test_a_failed_compile_says_how_to_turn_it_off(monkeypatch):
+    import torch._dynamo.exc as dynamo_exc
+
+    from torchhand.training.agents import _compiled
+
+    def broken_compile(module):
+        def forward(batch):
+            raise dynamo_exc.TorchRuntimeError("InvalidCxxCompiler: No working C++ compiler found")
+        return forward
+
+    monkeypatch.setattr(torch, "compile", broken_compile)
+    forward = _compiled(torch.nn.Identity(), True)
+    with pytest.raises(RuntimeError, match="CPU compilation needs a C\\+\\+ compiler .*run with algo.compile=false"):
+        forward(torch.zeros(1))
+    assert _compiled(torch.nn.Identity(), False)(torch.ones(1)).item() == 1.0  # off: the module itself

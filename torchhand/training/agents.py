@@ -60,8 +60,8 @@ def _compiled(loss: torch.nn.Module, enabled: bool):
     def forward(batch):
         try:
             return compiled(batch)
-        except Exception as err:  # inductor's errors (no compiler, unsupported op) are long; say what to do
-            if "compile" in type(err).__module__ or "inductor" in str(type(err)).lower() or "C++ compiler" in str(err):
+        except Exception as err:  # dynamo's and inductor's errors (no compiler, unsupported op) are long
+            if type(err).__module__.startswith(("torch._dynamo", "torch._inductor")):
                 raise RuntimeError(
                     f"algo.compile=true but torch.compile failed ({type(err).__name__}: {str(err).splitlines()[0]}). "
                     "CPU compilation needs a C++ compiler (gcc or clang); run with algo.compile=false"

@@ -93,6 +93,7 @@ def _purge_csv(root: Path, purge_step: int) -> None:
 def _wandb_logger(run_dir: Path, options: Mapping[str, Any], name: str, resuming: bool):
     from torchrl.record.loggers import WandbLogger
 
+    os.environ.setdefault("WANDB_SILENT", "true")  # W&B's banner would interleave with the progress bar
     mode = options.get("mode", "online")
     if mode not in WANDB_MODES:
         raise ValueError(f"logger.mode={mode!r}: choose one of {', '.join(WANDB_MODES)}")
@@ -272,7 +273,6 @@ def make_run_logger(cfg: DictConfig, run_dir: str | Path, purge_step: int | None
     options = OmegaConf.to_container(cfg.logger, resolve=True) if "logger" in cfg else {"backend": "tensorboard"}
     backend = options.pop("backend", "tensorboard")
     name = f"{cfg.task.name}-{cfg.object.name}-{cfg.algo.name}-seed{cfg.seed}" if "task" in cfg else None
-    os.environ.setdefault("WANDB_SILENT", "true")  # W&B's banner would interleave with the progress bar
     return RunLogger(run_dir, purge_step=purge_step, backend=backend, options=options, name=name)
 
 
