@@ -56,15 +56,15 @@ class Rule:
         elif self.kind == "choice":
             text = "one of " + ", ".join(map(str, self.choices))
         else:
-            noun = {"int": "an integer", "float": "a number", "ints": "a list of integers"}[self.kind]
             bounds = []
             if self.low is not None:
                 bounds.append(f"{'>' if self.low_open else '>='} {self.low:g}")
             if self.high is not None:
                 bounds.append(f"<= {self.high:g}")
-            text = f"{noun} {' and '.join(bounds)}".strip()
             if self.kind == "ints":
-                text = f"{noun}, each {' and '.join(bounds)}, at least one" if bounds else f"{noun}, at least one"
+                text = "a list of integers" + (f", each {' and '.join(bounds)}" if bounds else "") + ", at least one"
+            else:
+                text = f"{'an integer' if self.kind == 'int' else 'a number'} {' and '.join(bounds)}".strip()
         return f"{text}{' or null' if self.nullable else ''} ({self.what})"
 
     def check(self, value) -> bool:
