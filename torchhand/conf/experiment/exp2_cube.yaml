@@ -18,5 +18,7 @@ plan:
     lift_tuned: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
     # the same recipe on explore, unchanged (the lift study's winner; is one set enough for both?)
     explore_tuned: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-  compare: [[lift_tuned, lift], [explore_tuned, explore]]   # probability of improvement, seed for seed (report.md)
+    # the shaped rotate task with the same recipe (the zoo's rotate-cube)
+    rotate_z_tuned: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
+  compare: [[lift_tuned, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []
