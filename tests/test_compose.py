@@ -96,6 +96,65 @@ def test_wrapping_in_torchrls_transformed_env_works_like_append_transform():
     collector.shutdown()
 
 
+@pytest.mark.parametrize("task", ["rotate", "stabilize"])
+def test_torchrls_own_set_seed_reaches_the_outer_transforms(task):
+    """``wrapped.set_seed`` is TorchRL's (it seeds the base env only, as collectors call it): the outer
+    Compose's goal sampler / wrist walk must still get the seeds ``append_transform``'s env gives them,
+    whatever they drew before, and a second seed must give a different trajectory."""
+    from torchrl.envs import Compose, TransformedEnv
+
+    from torchhand.envs import make_base_env
+    from torchhand.tasks import RotateTask, StabilizeTask
+
+    def pieces(hand):
+        first = RotateTask(hand) if task == "rotate" else StabilizeTask(hand)
+        return [first, *_pieces(hand)[1:]]
+
+    base = make_base_env("pen")
+    wrapped = TransformedEnv(base, Compose(*pieces(base.hand)))
+    appended = make_base_env("pen")
+    for t in pieces(appended.hand):
+        appended.append_transform(t)
+    key = keys.GOAL_QUAT if task == "rotate" else keys.STATE
+    runs = {}
+    for seed in (3, 4, 3):
+        wrapped.rollout(7)  # the generators are dirty before each seeding
+        wrapped.set_seed(seed)
+        appended.set_seed(seed)
+        torch.manual_seed(0)
+        a = wrapped.rollout(20)
+        torch.manual_seed(0)
+        b = appended.rollout(20)
+        assert torch.equal(a["next", key], b["next", key]), seed
+        runs.setdefault(seed, []).append(a["next", key])
+    assert torch.equal(*runs[3])
+    assert not torch.equal(runs[3][0], runs[4][0])
+
+
+def test_lazy_seeds_count_the_random_transforms_of_every_inner_layer():
+    """Random transforms in two layers (a goal sampler inside, a wrist walk outside): TorchRL's
+    ``set_seed`` must give each the seed ``torchhand.envs.set_seed`` gives it (its place counted from
+    the base env over every layer), not the first seed again."""
+    from torchrl.envs import Compose, TransformedEnv
+
+    from torchhand.envs import make_base_env, set_seed
+    from torchhand.tasks import RotateTask, StabilizeTask
+
+    def build():
+        base = make_base_env("pen")
+        base.append_transform(RotateTask(base.hand))
+        return TransformedEnv(base, Compose(StabilizeTask(base.hand)))
+
+    lazy, explicit = build(), build()
+    lazy.set_seed(5)
+    set_seed(explicit, 5)
+    outer_lazy, outer_explicit = lazy.transform[0], explicit.transform[0]
+    lazy.reset(), explicit.reset()
+    assert torch.equal(outer_lazy.generator.get_state(), outer_explicit.generator.get_state())
+    inner = lazy.base_env.transform[-1]
+    assert not torch.equal(outer_lazy.generator.get_state(), inner.generator.get_state())
+
+
 def test_action_transforms_in_the_wrong_order_warn():
     from torchhand.envs import make_base_env
     from torchhand.transforms import DeltaActionClip, SynergyProjection

@@ -94,8 +94,8 @@ class HandEnv(TransformedEnv):
     tasks that draw goals or shake the wrist) with seeds derived from the env's, so one seed fixes
     the whole trajectory. Add transforms with :meth:`append_transform`, or wrap it in TorchRL's own
     ``TransformedEnv(make_base_env(...), Compose(...))``: rollouts without a policy, ``check_env_specs``
-    and collectors work the same (tested); seed such an env with :func:`torchhand.envs.set_seed`,
-    since TorchRL's ``TransformedEnv.set_seed`` does not reach the outer transforms.
+    and collectors work the same (tested), seeding included: the outer transforms that draw take
+    their seeds from this env's at their next reset (:func:`follow_env_seed`).
     """
 
     def __init__(self, env: EnvBase, transform=None, *, hand: HandModel, **kwargs):
@@ -120,8 +120,10 @@ def set_seed(env: EnvBase, seed: int | None, *, static_seed: bool = False) -> in
     The transforms that draw (the tasks' goals, the stabilize wrist) get seeds derived from
     ``seed``, in order from the base env outwards, so ``make_base_env(...)`` with transforms
     appended and ``TransformedEnv(make_base_env(...), Compose(...))`` of the same transforms give the
-    same trajectory. Use it for the latter: TorchRL's ``TransformedEnv.set_seed`` seeds the base env
-    only, never the transforms of the outer ``Compose``.
+    same trajectory. TorchRL's own ``TransformedEnv.set_seed`` (what collectors call) seeds the base
+    env only; it reaches this function through ``HandEnv.set_seed``, and the random transforms of
+    the outer layers then take their derived seeds at the next reset (:func:`follow_env_seed`), so
+    either way of seeding gives the same trajectory.
 
     Examples:
         >>> from torchrl.envs import Compose, TransformedEnv
@@ -130,7 +132,7 @@ def set_seed(env: EnvBase, seed: int | None, *, static_seed: bool = False) -> in
         >>> env = TransformedEnv(base, Compose(RotateTask(base.hand)))
         >>> _ = set_seed(env, 3)
         >>> first = env.reset()["goal_quat"]
-        >>> _ = set_seed(env, 3)
+        >>> _ = env.set_seed(3)  # TorchRL's own: the goal sampler is reseeded at the reset
         >>> bool((env.reset()["goal_quat"] == first).all())
         True
     """
@@ -140,10 +142,60 @@ def set_seed(env: EnvBase, seed: int | None, *, static_seed: bool = False) -> in
         env = env.base_env
     next_seed = env.set_seed(seed, static_seed=static_seed)
     if seed is not None:
-        seeds = torch.Generator().manual_seed(int(seed))
-        for layer in reversed(layers):
-            for transform in layer.transform:
-                if callable(getattr(transform, "set_seed", None)):
-                    transform.set_seed(int(torch.randint(2**62, (), generator=seeds)))
+        epoch = getattr(env, "_torchhand_seed", (0, None))[0] + 1
+        env._torchhand_seed = (epoch, int(seed))
+        randoms = [t for layer in reversed(layers) for t in _flat(layer.transform) if _draws(t)]
+        for transform, derived in zip(randoms, _derived_seeds(int(seed), len(randoms))):
+            transform.set_seed(derived)
+            transform._torchhand_seed_epoch = epoch
     return next_seed
+
+
+def follow_env_seed(transform) -> None:
+    """Reseed a random ``transform`` if its env was seeded since it last was (called at reset).
+
+    The seed is the one :func:`set_seed` gives the transform at its place in the stack (counted
+    from the base env outwards), derived from the seed the base env last received through
+    :func:`set_seed` (``HandEnv.set_seed`` included): it is how ``wrapped.set_seed(s)`` of TorchRL's
+    ``TransformedEnv`` reaches the goal samplers of an outer ``Compose``. A transform not in an
+    env, or in an env that was never seeded this way, keeps its own generator.
+    """
+    try:
+        env = transform.container
+    except AttributeError:  # not attached to an env yet
+        return
+    if env is None:
+        return
+    own = _flat(env.transform) if hasattr(env, "transform") else []
+    position = next((i for i, t in enumerate(own) if t is transform), None)
+    if position is None:
+        return
+    inner, layers = env, []
+    while isinstance(inner, TransformedEnv):
+        layers.append(inner)
+        inner = inner.base_env
+    epoch, seed = getattr(inner, "_torchhand_seed", (0, None))
+    if seed is None or getattr(transform, "_torchhand_seed_epoch", 0) == epoch:
+        return
+    before = sum(1 for layer in layers[1:] for t in _flat(layer.transform) if _draws(t))
+    before += sum(1 for t in own[:position] if _draws(t))
+    transform.set_seed(_derived_seeds(seed, before + 1)[-1])
+    transform._torchhand_seed_epoch = epoch
+
+
+def _draws(transform) -> bool:
+    return callable(getattr(transform, "set_seed", None))
+
+
+def _flat(transform) -> list:
+    """The transforms of ``transform`` in order, nested Composes opened."""
+    if isinstance(transform, Compose):
+        return [t for item in transform for t in _flat(item)]
+    return [transform]
+
+
+def _derived_seeds(seed: int, n: int) -> list[int]:
+    """The first ``n`` seeds drawn from ``seed``: the k-th random transform of a stack gets the k-th."""
+    generator = torch.Generator().manual_seed(seed)
+    return [int(torch.randint(2**62, (), generator=generator)) for _ in range(n)]
 

@@ -16,6 +16,7 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import Transform
 
 from torchhand import keys
+from torchhand.envs.base import follow_env_seed
 from torchhand.envs.model import HandModel
 from torchhand.tasks import rewards
 
@@ -97,6 +98,9 @@ class Task(Transform):
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        if hasattr(self, "set_seed"):
+            # a task of an outer Compose is not reached by TorchRL's TransformedEnv.set_seed
+            follow_env_seed(self)
         mask = reset_mask(tensordict, tensordict_reset.batch_size)
         self._reset_episode(tensordict_reset, mask)
         shape = (*tensordict_reset.batch_size, 1)
