@@ -15,6 +15,7 @@ nav:
   - Tuning: tuning.md
   - Testing: testing.md
   - Forward model: forward_model.md
+  - Representations: representations.md
   - Experiments: experiments.md
   - Results: results.md
   - Scaling: scaling.md

@@ -34,8 +34,9 @@ def experiment(tmp_path, *overrides, timeout=900):
 
 
 def test_all_six_experiments_exist():
+    """The thesis's six, and torchhand's seventh (issue 18: the representations)."""
     assert EXPERIMENTS == ["exp1_ppo_vs_sac", "exp2_cube", "exp3_curriculum", "exp4_forward_model",
-                           "exp5_fm_vs_controller", "exp6_synergies"]
+                           "exp5_fm_vs_controller", "exp6_synergies", "exp7_representations"]
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
@@ -46,7 +47,7 @@ def test_every_experiment_composes_and_plans(name, tmp_path):
         assert set(cfg.plan.grid) == {"batch_size", "latent_dim"}
         return
     jobs = plan_jobs(cfg, [f"experiment={name}"])
-    per_seed = len(cfg.plan.runs) * (len(cfg.plan.curriculum) if cfg.plan.kind == "curriculum" else 1)
+    per_seed = len(cfg.plan.runs) * (len(cfg.plan.curriculum) if cfg.plan.kind == "curriculum" else len(cfg.plan.get("objects") or [1]))
     assert len(jobs) == 2 * per_seed and {j.seed for j in jobs} == {0, 1}
     assert all(j.frames == 2048 for j in jobs)
     if cfg.plan.kind == "curriculum":

@@ -44,6 +44,18 @@ def test_lift_cube_beats_the_random_policy():
     assert trained >= random + 0.3, (trained, random)
 
 
+def test_explore_cube_beats_the_random_policy():
+    """10 episodes, fixed seed. Recorded over 1000 episodes: 14.87 +- 3.72 distinct orientations
+    against 5.68 +- 2.18 for the random policy (20 actuators); the difference of two 10-episode
+    means has a standard error of ~1.4, so a margin of 4 is ~3.8 standard errors inside the
+    recorded gap of 9.2."""
+    env, policy, _ = load_policy("zoo:explore-cube", seed=123, episodes=10)
+    trained = evaluate_policy(env, policy, 10, "explore")["metric"]["mean"]
+    torch.manual_seed(0)
+    random = evaluate_policy(env, None, 10, "explore")["metric"]["mean"]
+    assert trained >= random + 4.0, (trained, random)
+
+
 def test_zoo_checkpoints_in_the_recipes(tmp_path):
     out = run([sys.executable, "-m", "recipes.evaluate", "checkpoint=zoo:lift-cube", "episodes=2", f"out={tmp_path / 'eval.json'}"])
     assert "policy trained on cube" in out.stdout

@@ -41,6 +41,7 @@ APPLIED_ACTION = "applied_action"  # [20] the absolute targets the base env rece
 
 # The forward model (torchhand.models.forward_model).
 LATENT = "latent"  # [d] the encoder's tanh bottleneck: what the policy sees with fm=on
+LATENT_STATE = "latent_state"  # [d + state] the code beside the state (fm.inputs=latent+state)
 PRED_TOUCH = "pred_touch"  # [92] predicted next touch
 PRED_POSE = "pred_pose"  # [7] predicted next object pose
 PRED_CONTACT = "pred_contact"  # [92] logits of "this sensor touches next step" (the contact head)

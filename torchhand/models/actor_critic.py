@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch  # noqa: F401  (the docstring examples use it)
-from tensordict.nn import NormalParamExtractor, TensorDictModule
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
@@ -13,8 +13,12 @@ from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchhand import keys
 
 
-def make_actor(obs_key: str, obs_dim: int, action_spec: Bounded, hidden_sizes: Sequence[int] = (256, 256)) -> ProbabilisticActor:
+def make_actor(obs_key: str, obs_dim: int, action_spec: Bounded, hidden_sizes: Sequence[int] = (256, 256),
+               prefix: Sequence[TensorDictModule] = ()) -> ProbabilisticActor:
     """A tanh-Gaussian policy over ``obs_key`` for a bounded action (the env's ``action_spec``).
+
+    ``prefix``: modules run before the head, which write ``obs_key`` (a trainable encoder: their
+    parameters are the actor's, trained by its loss).
 
     Examples:
         >>> from torchrl.data import Bounded
@@ -37,6 +41,8 @@ def make_actor(obs_key: str, obs_dim: int, action_spec: Bounded, hidden_sizes: S
         NormalParamExtractor(scale_mapping="biased_softplus_1.0"),
     )
     module = TensorDictModule(net, in_keys=[obs_key], out_keys=["loc", "scale"])
+    if prefix:
+        module = TensorDictSequential(*prefix, module)
     return ProbabilisticActor(
         module,
         in_keys=["loc", "scale"],
@@ -47,10 +53,13 @@ def make_actor(obs_key: str, obs_dim: int, action_spec: Bounded, hidden_sizes: S
     )
 
 
-def make_value(obs_key: str, obs_dim: int, hidden_sizes: Sequence[int] = (256, 256)) -> ValueOperator:
-    """A state-value network V(obs) for PPO's critic."""
+def make_value(obs_key: str, obs_dim: int, hidden_sizes: Sequence[int] = (256, 256),
+               prefix: Sequence[TensorDictModule] = ()) -> ValueOperator | TensorDictSequential:
+    """A state-value network V(obs) for PPO's critic (``prefix`` as in :func:`make_actor`: the same
+    module objects share their weights with the actor)."""
     net = MLP(in_features=obs_dim, out_features=1, num_cells=list(hidden_sizes), activation_class=nn.Tanh)
-    return ValueOperator(net, in_keys=[obs_key])
+    value = ValueOperator(net, in_keys=[obs_key])
+    return TensorDictSequential(*prefix, value) if prefix else value
 
 
 def make_qvalue(obs_key: str, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int] = (256, 256)) -> ValueOperator:

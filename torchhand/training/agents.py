@@ -49,6 +49,24 @@ class _Stats:
         return {k.removeprefix("loss_"): float(torch.stack(v).double().mean()) for k, v in self.values.items()}
 
 
+def _unique(*groups) -> list[torch.nn.Parameter]:
+    """The parameters of every group, each once (a shared encoder is in the actor, the critic and
+    the representation loss: an optimizer given it twice steps it twice)."""
+    seen, out = set(), []
+    for group in groups:
+        for p in group:
+            if id(p) not in seen and p.requires_grad:
+                seen.add(id(p))
+                out.append(p)
+    return out
+
+
+def _after_step(aux) -> None:
+    """After an optimizer step: the self-predictive loss moves its target encoder."""
+    if aux is not None and hasattr(aux, "update_target"):
+        aux.update_target()
+
+
 def _compiled(loss: torch.nn.Module, enabled: bool):
     """The loss module's forward, through ``torch.compile`` where ``algo.compile=true`` (the loss
     stays torchrl's; what compiles is its graph, backward included through AOTAutograd). Without a
@@ -74,13 +92,18 @@ def _compiled(loss: torch.nn.Module, enabled: bool):
 class PPOAgent:
     """ClipPPOLoss with GAE advantages, several epochs of shuffled minibatches per batch."""
 
-    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int):
+    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int,
+                 representation=None):
         self.cfg = cfg
-        self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes)
-        self.critic = make_value(critic_key, critic_dim, cfg.hidden_sizes)
+        rep = representation
+        prefix = rep.prefix if rep is not None else ()
+        self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes, prefix=prefix)
+        self.critic = make_value(critic_key, critic_dim, cfg.hidden_sizes,
+                                 prefix=prefix if rep is not None and rep.shared_with_critic else ())
         self.loss = instantiate(cfg.loss)(actor_network=self.actor, critic_network=self.critic)
         self.gae = instantiate(cfg.gae)(value_network=self.critic)
-        self.optimizer = instantiate(cfg.optimizer)(self.loss.parameters())
+        self.representation, self.aux = rep, None if rep is None else rep.aux
+        self.optimizer = instantiate(cfg.optimizer)(_unique(self.loss.parameters(), () if self.aux is None else self.aux.parameters()))
         # cached: walking the module tree for clip_grad_norm_ at every minibatch costs
         self._params = [p for group in self.optimizer.param_groups for p in group["params"]]
         self._loss = _compiled(self.loss, bool(cfg.get("compile", False)))
@@ -97,7 +120,7 @@ class PPOAgent:
         return self.actor
 
     def modules(self) -> dict[str, torch.nn.Module]:
-        return {"actor": self.actor, "critic": self.critic}
+        return {"actor": self.actor, "critic": self.critic, **({} if self.aux is None else {"representation": self.aux})}
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"optimizer": self.optimizer}
@@ -115,8 +138,12 @@ class PPOAgent:
         skipped = 0
         for _ in range(self.cfg.epochs):
             for _ in range(n_minibatches):
-                out = self._loss(self.buffer.sample())
+                minibatch = self.buffer.sample()
+                out = self._loss(minibatch)
                 terms = _loss_terms(out)
+                if self.aux is not None:  # the representation's own loss, on the same transitions
+                    aux_out = self.aux(minibatch)
+                    terms.update(_loss_terms(aux_out))
                 total = sum(terms.values())
                 self.optimizer.zero_grad()
                 total.backward()
@@ -124,6 +151,7 @@ class PPOAgent:
                 if not self.guard.step(norm, self.optimizer):
                     skipped += 1
                     continue
+                _after_step(self.aux)
                 sums.add_step(terms, out, norm)
         stats = sums.averaged()
         stats["health/value_mean"] = batch.get("state_value").mean().item()  # the critic's V(s_t), written by GAE
@@ -135,16 +163,25 @@ class PPOAgent:
 class SACAgent:
     """SACLoss with twin Q networks, SoftUpdate targets and a uniform replay buffer."""
 
-    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int):
+    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int,
+                 representation=None):
         self.cfg = cfg
         act_dim = action_spec.shape[-1]
-        self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes)
+        rep = representation
+        if rep is not None and rep.shared_with_critic:
+            # SACLoss runs its twin Q networks as one vmapped module with their own target copies:
+            # an encoder inside them would be two encoders and two targets, not the actor's.
+            raise ValueError(f"fm.mode={rep.mode} with algo=sac trains the encoder in the actor only: set fm.critic=state "
+                             f"(the Q networks read the state), or use a PPO algo to share it with the critic")
+        self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes, prefix=rep.prefix if rep is not None else ())
+        self.representation, self.aux = rep, None if rep is None else rep.aux
         self.qvalue = make_qvalue(critic_key, critic_dim, act_dim, cfg.hidden_sizes)
         self.loss = instantiate(cfg.loss)(actor_network=self.actor, qvalue_network=self.qvalue, action_spec=action_spec)
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
         self.target_update = instantiate(cfg.target_update)(self.loss)
         make_opt = instantiate(cfg.optimizer)
-        self.optimizer_actor = make_opt(list(self.loss.actor_network_params.flatten_keys().values()))
+        self.optimizer_actor = make_opt(_unique(self.loss.actor_network_params.flatten_keys().values(),
+                                                () if self.aux is None else self.aux.parameters()))
         self.optimizer_critic = make_opt(list(self.loss.qvalue_network_params.flatten_keys().values()))
         self.optimizer_alpha = make_opt([self.loss.log_alpha])
         self._optimizers = [self.optimizer_actor, self.optimizer_critic, self.optimizer_alpha]
@@ -160,7 +197,7 @@ class SACAgent:
 
     def modules(self) -> dict[str, torch.nn.Module]:
         # The loss module holds the Q networks, their targets and log(alpha).
-        return {"actor": self.actor, "loss": self.loss}
+        return {"actor": self.actor, "loss": self.loss, **({} if self.aux is None else {"representation": self.aux})}
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"actor": self.optimizer_actor, "critic": self.optimizer_critic, "alpha": self.optimizer_alpha}
@@ -180,8 +217,11 @@ class SACAgent:
         sums = _Stats()
         skipped = 0
         for _ in range(n):
-            out = self._loss(self.buffer.sample())
+            minibatch = self.buffer.sample()
+            out = self._loss(minibatch)
             terms = _loss_terms(out)
+            if self.aux is not None:  # the representation's own loss, on the same transitions
+                terms.update(_loss_terms(self.aux(minibatch)))
             total = sum(terms.values())  # SACLoss detaches across terms: one backward trains all three
             for opt in self._optimizers:
                 opt.zero_grad()
@@ -191,6 +231,7 @@ class SACAgent:
                 skipped += 1
                 continue
             self.target_update.step()
+            _after_step(self.aux)
             sums.add_step(terms, out, norm)
             # the actor loss is mean(alpha * log pi - min Q) and entropy = -mean(log pi) on the same
             # sample, so the mean of min Q over the batch's policy actions comes for free
@@ -214,10 +255,17 @@ def agent_kind(algo: DictConfig) -> str:
     return kind
 
 
-def make_agent(cfg: DictConfig, env, obs_key: str, critic_key: str | None = None):
+def make_agent(cfg: DictConfig, env, obs_key: str, critic_key: str | None = None, representation=None):
     """The agent ``cfg.algo`` names for ``env``'s action; the actor reads ``obs_key``, the critic
-    ``critic_key`` (default: the same)."""
+    ``critic_key`` (default: the same). ``representation`` (training/representation.py): a
+    trainable encoder that writes ``obs_key`` itself, run first by the actor (and the critic)."""
     kind = agent_kind(cfg.algo)
     critic_key = critic_key or obs_key
-    dims = [int(env.observation_spec[k].shape[-1]) for k in (obs_key, critic_key)]
-    return AGENTS[kind](cfg.algo, env.action_spec, obs_key, dims[0], critic_key, dims[1])
+
+    def width(key):
+        if representation is not None and key == obs_key:
+            return representation.width
+        return int(env.observation_spec[key].shape[-1])
+
+    return AGENTS[kind](cfg.algo, env.action_spec, obs_key, width(obs_key), critic_key, width(critic_key),
+                        representation=representation)

@@ -18,7 +18,7 @@ CHECKPOINT_VERSION = 1
 #: ``checkpoint=zoo:<name>`` names a policy shipped with torchhand (torchhand.zoo)
 ZOO_PREFIX = "zoo:"
 #: what must agree between a checkpoint and the env it is loaded into
-LAYOUT_FIELDS = ("task", "action_dim", "obs_key", "obs_layout", "fm")
+LAYOUT_FIELDS = ("task", "action_dim", "obs_key", "obs_layout", "fm", "fm_mode")
 
 
 def save_checkpoint(path: str | Path, payload: dict) -> Path:

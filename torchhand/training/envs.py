@@ -5,36 +5,37 @@ from __future__ import annotations
 import warnings
 
 from omegaconf import DictConfig, OmegaConf
-from torchrl.envs import ClipTransform, VecNormV2
+from torchrl.envs import CatTensors, ClipTransform, VecNormV2
 
 from torchhand import keys
 from torchhand.envs.base import HandEnv
 from torchhand.envs.make import make_env
+from torchhand.training.representation import FM_CRITICS, TRAINABLE, actor_key, check_fm, fm_critic, fm_inputs, fm_mode
 from torchhand.transforms import ForwardModelEncoding, state_layout_of
 
 OBS_CLIP = 10.0
 # TorchRL warns at first use that VecNormV2 on batched envs is experimental; reduce_batch_dims is
 # what torchhand wants there and its statistics are tested to load into an unbatched eval env.
 warnings.filterwarnings("ignore", message="Support of VecNormV2 for containers with non-empty batch-size")
-FM_CRITIC_INPUTS = ("state", "latent")
+FM_CRITIC_INPUTS = FM_CRITICS
 
 
 def fm_source(cfg: DictConfig) -> str | None:
     """The forward model ``fm=on`` uses (its checkpoint path, or ``"default"``), or ``None`` for fm=off."""
     if not cfg.fm.enabled:
         return None
-    critic = cfg.fm.get("critic", "state")
-    if critic not in FM_CRITIC_INPUTS:
-        raise ValueError(f"fm.critic={critic!r}: choose 'state' (the critic sees the state) or 'latent' (the code, as the policy)")
+    check_fm(cfg)
     return str(cfg.fm.checkpoint) if cfg.fm.checkpoint else "default"
 
 
 def policy_keys(cfg: DictConfig) -> tuple[str, str]:
-    """(actor input, critic input): ``state`` for both, or with ``fm=on`` ``latent`` for the actor
-    and ``fm.critic`` for the critic (thesis Figure 3.2; its future-work idea: the critic on the code)."""
+    """(actor input, critic input): ``state`` for both, or with ``fm=on`` the code (``latent``, or
+    ``latent_state`` for ``fm.inputs=latent+state``) for the actor and, for the critic, the state or
+    the actor's input (``fm.critic``; thesis Figure 3.2 and its future-work idea)."""
     if not cfg.fm.enabled:
         return keys.STATE, keys.STATE
-    return keys.LATENT, keys.LATENT if cfg.fm.get("critic", "state") == "latent" else keys.STATE
+    actor = actor_key(cfg)
+    return actor, actor if fm_critic(cfg) == "latent" else keys.STATE
 
 
 def env_from_cfg(
@@ -47,6 +48,8 @@ def env_from_cfg(
     (videos) builds one unbatched hand.
     """
     fm = fm_source(cfg)
+    if fm_mode(cfg) in TRAINABLE:
+        fm = None  # the encoder trains: it is the policy's first module (training/representation.py)
     options = OmegaConf.to_container(cfg.task.options, resolve=True)
     if not batched or cfg.env.backend != "native":
         num_envs = None
@@ -73,6 +76,9 @@ def env_from_cfg(
         # touch sensors are zero most of the time, and a first contact must not blow up the input.
         env.append_transform(VecNormV2(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
         env.append_transform(ClipTransform(in_keys=[keys.STATE], low=-OBS_CLIP, high=OBS_CLIP))
+    if fm is not None and fm_inputs(cfg) == "latent+state":
+        # last: the state beside the frozen code is the one the networks would otherwise see (normalized)
+        env.append_transform(CatTensors(in_keys=[keys.LATENT, keys.STATE], out_key=keys.LATENT_STATE, del_keys=False))
     return env
 
 
@@ -83,17 +89,28 @@ def obs_norm_of(env: HandEnv) -> VecNormV2 | None:
     return None
 
 
-def layout(env: HandEnv, task: str) -> dict:
+def layout(env: HandEnv, task: str, representation=None) -> dict:
     """What a checkpoint records about the env so that loading it elsewhere can be checked.
 
     ``fm`` is the digest of the forward model whose code the policy sees (``None`` without one):
-    a policy trained on one model's code means nothing on another's.
+    a policy trained on one model's code means nothing on another's. With a trainable encoder
+    (``representation``, fm.mode finetune/auxiliary/self_predictive) the env has none: the
+    digest is of the checkpoint the encoder started from, and ``fm_mode`` says it trained.
     """
     encoding = next((t for t in env.transform if isinstance(t, ForwardModelEncoding)), None)
-    return {
+    fm_id = None if encoding is None else encoding.meta.get("id", "module")
+    obs_key = keys.STATE if encoding is None else keys.LATENT
+    if keys.LATENT_STATE in env.observation_spec.keys():
+        obs_key = keys.LATENT_STATE
+    if representation is not None:
+        fm_id, obs_key = representation.fm_id, representation.key
+    out = {
         "task": task,
         "action_dim": int(env.action_spec.shape[-1]),
-        "obs_key": keys.STATE if encoding is None else keys.LATENT,
+        "obs_key": obs_key,
         "obs_layout": [[k, w] for k, w in state_layout_of(env)],
-        "fm": None if encoding is None else encoding.meta.get("id", "module"),
+        "fm": fm_id,
     }
+    if representation is not None:
+        out["fm_mode"] = representation.mode
+    return out

@@ -12,6 +12,7 @@ from omegaconf import OmegaConf
 from torchhand.training.agents import make_agent
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, run_dir_of
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
+from torchhand.training.representation import make_representation
 from torchhand.training.evaluate import evaluate_policy, format_table, trained_vs_random, write_eval
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
@@ -75,8 +76,9 @@ def load_policy(
     num_envs = _eval_batch(cfg, episodes) if episodes is not None else None
     batched = batched or (num_envs or 1) > 1
     env = env_from_cfg(cfg, object=object or cfg.object.name, seed=seed, batched=batched, num_envs=num_envs)
-    check_compatible(payload["meta"], layout(env, cfg.task.name))
-    agent = make_agent(cfg, env, *policy_keys(cfg))
+    representation = make_representation(cfg, env)
+    check_compatible(payload["meta"], layout(env, cfg.task.name, representation))
+    agent = make_agent(cfg, env, *policy_keys(cfg), representation=representation)
     load_policy_into(payload, agent, env, with_optimizers=False)
     norm = obs_norm_of(env)
     if norm is not None:

@@ -153,7 +153,11 @@ RULES: dict[str, Rule] = {
     "synergy.num_synergies": _int("synergy inputs", 6, 1, nullable=True),
     "task.options.max_steps": _int("steps per episode", 100, 1),
     "fm.enabled": _bool("feed the policy the forward model's latent"),
-    "fm.critic": _choice("the critic's input", ["state", "latent"]),
+    "fm.critic": Rule("choice", "the critic's input; null: the mode's own", "state", nullable=True, choices=("state", "latent")),
+    "fm.mode": _choice("how the encoder is trained", ["frozen", "finetune", "auxiliary", "self_predictive"]),
+    "fm.inputs": _choice("what the policy reads", ["latent", "latent+state"]),
+    "fm.aux_coeff": _num("the representation loss's weight", 1.0, 0),
+    "fm.target_tau": _num("the target encoder's update rate", 0.01, 0, 1, low_open=True),
 }
 
 

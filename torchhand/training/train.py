@@ -25,6 +25,7 @@ from torchhand.training.agents import agent_kind, make_agent
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
+from torchhand.training.representation import make_representation
 from torchhand.training.evaluate import evaluate_policy, format_table, write_eval
 from torchhand.training.health import action_saturation, is_finite_state
 from torchhand.training.interrupt import GracefulStop, Interrupted
@@ -124,7 +125,7 @@ def _payload(cfg, agent, env, frames: int) -> dict:
         modules["obs_norm"] = norm.state_dict()
     return {
         "meta": {
-            **layout(env, cfg.task.name),
+            **layout(env, cfg.task.name, agent.representation),
             "object": cfg.object.name,
             "algo": cfg.algo.name,
             "synergy": cfg.synergy.name,
@@ -181,8 +182,9 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     frames = start_frames = int(payload["meta"]["frames"]) if payload else 0
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
     env = env_from_cfg(cfg, seed=cfg.seed + frames)
-    agent = make_agent(cfg, env, *policy_keys(cfg))
-    current = layout(env, task)
+    representation = make_representation(cfg, env)  # fm.mode finetune/auxiliary/self_predictive
+    agent = make_agent(cfg, env, *policy_keys(cfg), representation=representation)
+    current = layout(env, task, representation)
     if payload:
         check_compatible(payload["meta"], current)
         load_policy_into(payload, agent, env, with_optimizers=True)

@@ -1,3 +1,7 @@
 enabled: false
 checkpoint: null
-critic: state
+mode: frozen
+inputs: latent
+critic: null
+aux_coeff: 1.0
+target_tau: 0.01

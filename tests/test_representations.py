@@ -1,0 +1,233 @@
+"""fm.mode and fm.inputs (issue 18): what the encoder is, what trains it, what the policy reads,
+and that every mode's checkpoints resume and evaluate."""
+
+import json
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from conftest import ROOT, TASKS, run, train_cmd
+from torchhand import keys
+from torchhand.envs.constants import OBJECTS
+from torchhand.models.forward_model import make_forward_model
+from torchhand.objectives import ForwardModelAuxLoss, ForwardModelLoss, SelfPredictiveLoss
+from torchhand.training import load_checkpoint
+from torchhand.training.agents import make_agent
+from torchhand.training.envs import env_from_cfg, layout, policy_keys
+from torchhand.training.representation import FM_MODES, make_representation
+from torchhand.training.schema import ConfigError, validate
+from torchhand.transforms import ForwardModelEncoding
+
+TRAINABLE = ["finetune", "auxiliary", "self_predictive"]
+LAYOUT_KEYS = [k for k, _ in ForwardModelEncoding("default").layout]
+
+
+def _compose(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose("config", overrides=["run_dir=/tmp/unused", "env.num_envs=2", *overrides])
+
+
+def _agent(*overrides):
+    cfg = _compose(*overrides)
+    env = env_from_cfg(cfg, seed=0)
+    rep = make_representation(cfg, env)
+    return cfg, env, rep, make_agent(cfg, env, *policy_keys(cfg), representation=rep)
+
+
+def _encoder_weights(agent, env, mode):
+    if mode == "frozen":
+        enc = next(t for t in env.transform if isinstance(t, ForwardModelEncoding))
+        return [p.detach().clone() for p in enc.encoder.parameters()], list(enc.encoder.parameters())
+    params = list(agent.representation.bottleneck.parameters())
+    return [p.detach().clone() for p in params], params
+
+
+@pytest.mark.parametrize("task", sorted(TASKS))
+@pytest.mark.parametrize("object", OBJECTS)
+def test_every_mode_composes_for_every_task_and_object(task, object):
+    for mode in FM_MODES:
+        cfg, env, rep, agent = _agent(f"task={task}", f"object={object}", "fm=on", f"fm.mode={mode}")
+        td = env.reset()
+        with torch.no_grad():
+            out = agent.actor(td.clone())
+        assert out[keys.ACTION].shape == env.action_spec.shape, mode
+        if mode == "frozen":  # the env writes the code; the actor reads it as an observation
+            assert rep is None and agent.actor.in_keys == [keys.LATENT]
+        else:  # the actor's first module encodes the named observations itself
+            assert keys.LATENT not in env.observation_spec.keys()
+            assert set(LAYOUT_KEYS) <= set(agent.actor.in_keys), mode
+            assert out[keys.LATENT].shape[-1] == rep.width
+
+
+@pytest.mark.parametrize("mode", FM_MODES)
+def test_gradients_reach_the_encoder_only_when_it_trains(mode):
+    """One PPO update on a collected batch: the encoder's weights move in finetune, auxiliary and
+    self_predictive, never in frozen (not even given to the optimizer)."""
+    cfg, env, rep, agent = _agent("task=lift", "object=egg", "fm=on", f"fm.mode={mode}", "algo.frames_per_batch=64",
+                                  "algo.minibatch_size=32", "algo.epochs=1")
+    before, params = _encoder_weights(agent, env, mode)
+    # what only the representation loss trains: the decoder (auxiliary), the predictor and, by its
+    # moving average, the target encoder (self_predictive)
+    own = [] if rep is None or rep.aux is None else [
+        p for name, p in rep.aux.named_parameters() if not name.startswith(("fm_loss.forward_model.0", "encoder."))]
+    own_before = [p.detach().clone() for p in own]
+    with torch.no_grad():
+        batch = env.rollout(32, agent.actor, break_when_any_done=False)
+    agent.update(batch, progress=0.0)
+    moved = [not torch.equal(b, p) for b, p in zip(before, params)]
+    optimized = {id(p) for group in agent.optimizer.param_groups for p in group["params"]}
+    if mode == "frozen":
+        assert not any(moved) and not any(id(p) in optimized for p in params)
+    else:
+        assert all(moved), mode
+        assert all(id(p) in optimized for p in params)
+        assert len(optimized) == sum(len(g["params"]) for g in agent.optimizer.param_groups)  # each once
+        assert (len(own) > 0) == (mode != "finetune")
+        assert all(not torch.equal(b, p) for b, p in zip(own_before, own)), mode
+
+
+def test_auxiliary_and_self_predictive_share_the_encoder_with_the_critic():
+    for mode in ("auxiliary", "self_predictive"):
+        _, _, rep, agent = _agent("task=lift", "object=egg", "fm=on", f"fm.mode={mode}")
+        assert rep.shared_with_critic and set(LAYOUT_KEYS) <= set(agent.critic.in_keys)
+        critic_params = {id(p) for p in agent.critic.parameters()}
+        assert all(id(p) in critic_params for p in rep.bottleneck.parameters())
+    _, _, rep, agent = _agent("task=lift", "object=egg", "fm=on", "fm.mode=finetune")
+    assert not rep.shared_with_critic and agent.critic.in_keys == [keys.STATE]
+    _, _, rep, agent = _agent("task=lift", "object=egg", "fm=on", "fm.mode=auxiliary", "fm.critic=state")
+    assert agent.critic.in_keys == [keys.STATE]
+
+
+def _hand_batch(n=6, touch=4, action=2):
+    g = torch.Generator().manual_seed(0)
+    pose = lambda: torch.cat([torch.rand(n, 3, generator=g), torch.nn.functional.normalize(torch.randn(n, 4, generator=g), dim=-1)], -1)  # noqa: E731
+    reading = lambda: torch.rand(n, touch, generator=g) * (torch.rand(n, touch, generator=g) > 0.5)  # noqa: E731
+    return TensorDict({"touch": reading(), "object_pose": pose(),
+                       "next": {"touch": reading(), "object_pose": pose(), "applied_action": torch.rand(n, action, generator=g)}},
+                      batch_size=[n])
+
+
+@pytest.mark.parametrize("loss", ["thesis", "contact"])
+def test_the_auxiliary_loss_is_the_forward_model_loss_on_the_runs_transitions(loss):
+    """Built by hand: state = [touch_t, pose_t], action = the applied action, targets at t+1."""
+    fm = make_forward_model(11, 2, latent_dim=3, head=loss, touch_dim=4, pose_dim=7)
+    td = _hand_batch()
+    aux = ForwardModelAuxLoss(fm, [("touch", 4), ("object_pose", 7)], loss=loss, coeff=0.3)
+    rows = TensorDict({"state": torch.cat([td["touch"], td["object_pose"]], -1), "action": td["next", "applied_action"],
+                       "next_touch": td["next", "touch"], "next_pose": td["next", "object_pose"]}, batch_size=[6])
+    expected = ForwardModelLoss(fm, loss=loss)(rows)
+    got = aux(td)
+    want = sum(v for k, v in expected.items() if k.startswith("loss_"))
+    total = sum(v for k, v in got.items() if k.startswith("loss_"))
+    assert torch.allclose(total, 0.3 * want, rtol=1e-6)
+    for k, v in expected.items():
+        if k.startswith("loss_"):
+            assert torch.allclose(got[f"fm_{k.removeprefix('loss_')}"], v)
+
+
+def test_self_predictive_loss_and_its_moving_target():
+    enc = torch.nn.Sequential(torch.nn.Linear(4, 3), torch.nn.Tanh())
+    loss = SelfPredictiveLoss(enc, [("touch", 4)], latent_dim=3, action_dim=2, coeff=2.0, tau=0.25)
+    td = _hand_batch()
+    out = loss(td)
+    z = enc(td["touch"])
+    guess = loss.predictor(torch.cat([z, td["next", "applied_action"]], -1))
+    target = loss.target_encoder(td["next", "touch"])
+    cos = torch.nn.functional.cosine_similarity(guess, target, dim=-1).mean()
+    assert torch.allclose(out["loss_self_predictive"], 2.0 * (1 - cos), atol=1e-6)
+    out["loss_self_predictive"].backward()
+    assert enc[0].weight.grad.abs().sum() > 0 and loss.target_encoder[0].weight.grad is None  # no gradient to the target
+    with torch.no_grad():
+        enc[0].weight.add_(1.0)
+    old = loss.target_encoder[0].weight.clone()
+    loss.update_target()
+    assert torch.allclose(loss.target_encoder[0].weight, 0.75 * old + 0.25 * enc[0].weight)
+
+
+def test_latent_plus_state_feeds_both():
+    for mode in ("frozen", "finetune"):
+        cfg, env, rep, agent = _agent("task=lift", "object=egg", "fm=on", f"fm.mode={mode}", "fm.inputs=latent+state")
+        td = env.reset()
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            a = agent.actor(td.clone())[keys.ACTION]
+            moved = td.clone()
+            moved[keys.STATE] = moved[keys.STATE] + 1.0
+            if mode == "frozen":
+                moved[keys.LATENT_STATE][..., -td[keys.STATE].shape[-1]:] += 1.0
+            b = agent.actor(moved)[keys.ACTION]
+        assert not torch.equal(a, b), mode  # the state reaches the action beside the code
+        assert layout(env, "lift", rep)["obs_key"] == keys.LATENT_STATE
+
+
+@pytest.mark.parametrize("override, names", [
+    ("fm.mode=bogus", ["frozen", "finetune", "auxiliary", "self_predictive"]),
+    ("fm.inputs=code", ["latent", "latent+state"]),
+])
+def test_unknown_mode_or_inputs_fail_naming_the_choices(override, names):
+    cfg = _compose("fm=on", override)
+    with pytest.raises(ConfigError) as err:
+        validate(cfg)
+    for name in names:
+        assert name in str(err.value)
+    with pytest.raises(ValueError) as err:  # also where a library caller skips validate
+        env_from_cfg(cfg, seed=0)
+    for name in names:
+        assert name in str(err.value)
+
+
+def test_sac_keeps_the_trainable_encoder_in_the_actor():
+    _, _, rep, agent = _agent("task=lift", "object=egg", "algo=sac", "fm=on", "fm.mode=auxiliary")
+    assert not rep.shared_with_critic
+    actor_params = {id(p) for g in agent.optimizer_actor.param_groups for p in g["params"]}
+    assert all(id(p) in actor_params for p in rep.parameters() if p.requires_grad)
+    with pytest.raises(ValueError, match="fm.critic=state"):
+        _agent("task=lift", "object=egg", "algo=sac", "fm=on", "fm.mode=auxiliary", "fm.critic=latent")
+
+
+@pytest.mark.parametrize("mode", TRAINABLE)
+def test_every_trainable_mode_checkpoints_resumes_and_evaluates(mode, tmp_path):
+    from torchhand.training.policy import load_policy
+
+    smoke = ["task=lift", "object=egg", "debug=smoke", "eval_episodes=2", "algo.frames_per_batch=512", "fm=on", f"fm.mode={mode}"]
+    run(train_cmd(tmp_path, *smoke, "total_frames=1024"))
+    saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert saved["meta"]["fm_mode"] == mode
+    assert ("representation" in saved["modules"]) == (mode != "finetune")  # the decoder / predictor and target
+    # the fine-tuned encoder is in the actor: the loaded policy acts as the saved one
+    _, policy, _ = load_policy(tmp_path / "checkpoints" / "last.pt", seed=3)
+    cfg, env, rep, agent = _agent(*[s for s in smoke if not s.startswith(("debug", "eval"))])
+    agent.actor.load_state_dict(saved["modules"]["actor"])
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        assert torch.allclose(policy(td[0].clone())[keys.ACTION], agent.actor(td.clone())[keys.ACTION][0], atol=1e-6)
+    run(train_cmd(tmp_path, *smoke, "total_frames=2048", "resume=true"))
+    resumed = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert resumed["meta"]["frames"] == 2048
+    first = next(k for k in saved["modules"]["actor"] if k.endswith("bottleneck.net.0.weight"))  # the encoder's first layer
+    assert not torch.equal(resumed["modules"]["actor"][first], saved["modules"]["actor"][first])
+    run(["python", "-m", "recipes.evaluate", f"checkpoint={tmp_path / 'checkpoints' / 'last.pt'}", "episodes=2"])
+    assert json.loads((tmp_path / "eval.json").read_text())["results"]["egg"]["trained"]["episodes"] == 2
+
+
+def test_exp7_plans_every_representation_on_every_task_and_object():
+    from test_experiments import compose_exp
+    from torchhand.experiments.runner import plan_jobs
+
+    cfg = compose_exp("experiment=exp7_representations", "budget=smoke", "seeds=2")
+    jobs = plan_jobs(cfg, ["experiment=exp7_representations"])
+    variants = {"state": None, "frozen": "frozen", "finetune": "finetune", "auxiliary": "auxiliary",
+                "self_predictive": "self_predictive"}
+    assert len(jobs) == 2 * 2 * len(variants) * 3  # seeds x tasks x variants x objects
+    assert {j.object for j in jobs} == {"cube", "egg", "pen"} and {j.seed for j in jobs} == {0, 1}
+    for job in jobs:
+        task, variant = job.run.split("_", 1)[0], job.run.split("_", 1)[1].rsplit("_", 1)[0]
+        assert f"task={task}" in job.overrides and variant in variants, job.run
+        assert "algo=ppo_tuned" in job.overrides  # the tuned recipe
+        mode = variants[variant]
+        assert ("fm=on" in job.overrides) == (mode is not None), job.run
+        if mode:
+            assert f"fm.mode={mode}" in job.overrides
+        assert job.frames == 2048
