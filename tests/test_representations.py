@@ -231,3 +231,8 @@ def test_exp7_plans_every_representation_on_every_task_and_object():
         if mode:
             assert f"fm.mode={mode}" in job.overrides
         assert job.frames == 2048
+    # a subset of the objects (plan.objects=[egg]) runs into the same directories as the whole plan
+    one = plan_jobs(compose_exp("experiment=exp7_representations", "budget=smoke", "seeds=1", "plan.objects=[egg]"),
+                    ["experiment=exp7_representations"])
+    whole = {j.dir for j in jobs}
+    assert one and all(j.run.endswith("_egg") and j.dir in whole for j in one)

@@ -114,7 +114,9 @@ def plan_jobs(cfg: DictConfig, overrides: list[str] = ()) -> list[Job]:
             if plan.kind == "runs":
                 for obj in plan.get("objects", [cfg.object.name]):
                     full = _composed_frames(common + [f"object={obj}"])
-                    name = run if len(plan.get("objects", [])) <= 1 else f"{run}_{obj}"
+                    # with plan.objects, every run is named after its object, whichever subset a
+                    # command runs (plan.objects=[egg] now and all three later share directories)
+                    name = f"{run}_{obj}" if plan.get("objects") else run
                     jobs.append(Job(run=name, seed=seed, dir=root / name / f"seed{seed}", object=obj,
                                     overrides=common + [f"object={obj}"], frames=_frames(cfg, full), label=name))
             else:
