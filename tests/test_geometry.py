@@ -117,3 +117,20 @@ def test_orientation_bins_are_one_per_grid_cell():
         assert cell_of.setdefault(i, cell) == cell  # no index is shared by two cells
     assert len(set(map(tuple, cells.tolist()))) == len(cell_of)  # and no cell has two indices
     assert len(cell_of) > 1000 and math.isfinite(float(idx.float().mean()))
+
+
+def test_quat_to_matrix_matches_mujoco():
+    """Against MuJoCo's own mju_quat2Mat (an independent implementation), on random unit quaternions
+    of both signs."""
+    import mujoco
+    import numpy as np
+
+    from torchhand.geometry import quat_to_matrix
+
+    q = torch.nn.functional.normalize(torch.randn(50, 4, dtype=torch.float64, generator=torch.Generator().manual_seed(0)), dim=-1)
+    ours = quat_to_matrix(q)
+    for i in range(50):
+        mat = np.zeros(9)
+        mujoco.mju_quat2Mat(mat, q[i].numpy())
+        assert np.allclose(ours[i].numpy().reshape(-1), mat, atol=1e-12)
+    assert torch.allclose(quat_to_matrix(-q), ours)

@@ -236,3 +236,23 @@ def test_exp7_plans_every_representation_on_every_task_and_object():
                     ["experiment=exp7_representations"])
     whole = {j.dir for j in jobs}
     assert one and all(j.run.endswith("_egg") and j.dir in whole for j in one)
+
+
+def test_the_probe_reads_out_what_a_code_keeps_and_nothing_else():
+    """A code that keeps the position (linearly mixed) but not the orientation or the contacts: the
+    probe must say so (R^2 ~ 1 for position; ~0 or below for orientation; contacts at chance)."""
+    from torchhand.experiments.probe import probe
+    from torchhand.geometry import quat_from_axis_angle, quat_mul
+
+    g = torch.Generator().manual_seed(1)
+    n = 2000
+    position = torch.randn(n, 3, generator=g)
+    axis = torch.nn.functional.normalize(torch.randn(n, 3, generator=g), dim=-1)
+    quat = quat_mul(quat_from_axis_angle(axis, torch.rand(n, generator=g) * 3.1), torch.tensor([1.0, 0, 0, 0]).expand(n, 4))
+    pose = torch.cat([position, quat], -1)
+    contacts = torch.rand(n, 8, generator=g) > 0.7
+    code = position @ torch.randn(3, 12, generator=g) + 0.01 * torch.randn(n, 12, generator=g)
+    out = probe(code, pose, contacts)
+    assert out["position_r2"] > 0.99
+    assert out["orientation_r2"] < 0.05
+    assert abs(out["contact_balanced_accuracy"] - 0.5) < 0.05 and out["contact_sensors_scored"] == 8

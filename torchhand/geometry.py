@@ -58,6 +58,24 @@ def quat_angle(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return 2 * torch.acos(dot)
 
 
+def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices [..., 3, 3] of unit quaternions [..., 4] (wxyz); ``q`` and ``-q`` give the same.
+
+    Examples:
+        >>> quat_to_matrix(quat_from_axis_angle("z", torch.tensor(math.pi / 2))).round(decimals=6)
+        tensor([[ 0., -1.,  0.],
+                [ 1.,  0.,  0.],
+                [ 0.,  0.,  1.]])
+    """
+    w, x, y, z = q.unbind(-1)
+    rows = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
+    return torch.stack([torch.stack(r, -1) for r in rows], -2)
+
+
 def canonical(q: torch.Tensor) -> torch.Tensor:
     """Unit quaternion with its sign chosen so that ``w >= 0`` (``q`` and ``-q`` are one orientation)."""
     q = q / q.norm(dim=-1, keepdim=True).clamp_min(1e-12)
