@@ -36,7 +36,7 @@ def experiment(tmp_path, *overrides, timeout=900):
 def test_all_six_experiments_exist():
     """The thesis's six, and torchhand's seventh (issue 18: the representations)."""
     assert EXPERIMENTS == ["exp1_ppo_vs_sac", "exp2_cube", "exp3_curriculum", "exp4_forward_model",
-                           "exp5_fm_vs_controller", "exp6_synergies", "exp7_representations"]
+                           "exp5_fm_vs_controller", "exp6_synergies", "exp7_representations", "exp7_representations_thesis"]
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
