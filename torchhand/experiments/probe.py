@@ -1,14 +1,14 @@
 """What a representation keeps: linear read-outs of the object's pose and the contacts from it.
 
 For experiment 7's question (does a learned code help the policy?) the first thing to know is
-what the code still holds. A ridge regression from the features (the raw state, the shipped
+what the code still holds. A linear read-out (ridge regression; logistic for the contacts) from the features (the raw state, the shipped
 forward model's frozen code, or the encoder a training run fine-tuned) to
 
 - the object position (3; R^2, averaged over x, y, z),
 - its orientation (the 9 entries of its rotation matrix: continuous, and the same for q and -q;
   R^2 averaged over them),
-- the contacts of the 92 sensors (reading > 0; a linear score thresholded at 1/2, balanced accuracy
-  averaged over the sensors that are both on and off in the test split),
+- the contacts of the 92 sensors (reading > 0; a class-balanced logistic regression per sensor,
+  balanced accuracy averaged over the sensors that are both on and off in the test split),
 
 fitted on a training split and scored on the held-out rest of the same random-policy rollouts.
 Linear on purpose: what a linear read-out finds, the policy's first layer can use; what it cannot
@@ -42,6 +42,29 @@ def ridge_fit(x: torch.Tensor, y: torch.Tensor, *, ridge: float = 1e-3) -> torch
     penalty = ridge * torch.eye(a.shape[-1], dtype=a.dtype) * a.shape[0]
     penalty[-1, -1] = 0.0
     return torch.linalg.solve(a.T @ a + penalty, a.T @ y.double())
+
+
+def logistic_fit(x: torch.Tensor, y: torch.Tensor, *, ridge: float = 1e-3, steps: int = 200):
+    """A class-balanced logistic regression per column of the boolean ``y`` [N, K] on ``x`` [N, F]
+    (L-BFGS; positives and negatives weighted so each class counts half, as contacts are rare);
+    returns ``x -> logits``."""
+    a = _design(x.double())
+    target = y.double()
+    rate = target.mean(0).clamp(1e-6, 1 - 1e-6)
+    weight = torch.where(y, 0.5 / rate, 0.5 / (1 - rate))
+    w = torch.zeros(a.shape[-1], y.shape[-1], dtype=a.dtype, requires_grad=True)
+    opt = torch.optim.LBFGS([w], max_iter=steps, line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        loss = (torch.nn.functional.binary_cross_entropy_with_logits(a @ w, target, weight=weight)
+                + ridge * w[:-1].pow(2).sum() / y.shape[-1])
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+    weights = w.detach()
+    return lambda z: _design(z.double()) @ weights
 
 
 def r2(pred: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
@@ -81,9 +104,7 @@ def probe(features: torch.Tensor, pose: torch.Tensor, contacts: torch.Tensor, *,
     for name, y in targets.items():
         w = ridge_fit(x[tr], y[tr], ridge=ridge)
         out[f"{name}_r2"] = float(r2(_design(x[te]) @ w, y[te]).mean())
-    c = contacts.double()
-    w = ridge_fit(x[tr], c[tr], ridge=ridge)
-    said = (_design(x[te]) @ w) > 0.5
+    said = logistic_fit(x[tr], contacts[tr], ridge=ridge)(x[te]) > 0
     truth = contacts[te].bool()
     both = truth.any(0) & (~truth).any(0)  # sensors on and off in the test split: balanced accuracy is defined
     tpr = (said & truth).sum(0) / truth.sum(0).clamp_min(1)
