@@ -45,10 +45,10 @@ def test_lift_cube_beats_the_random_policy():
 
 
 def test_explore_cube_beats_the_random_policy():
-    """10 episodes, fixed seed. Recorded over 1000 episodes: 14.87 +- 3.72 distinct orientations
-    against 5.68 +- 2.18 for the random policy (20 actuators); the difference of two 10-episode
-    means has a standard error of ~1.4, so a margin of 4 is ~3.8 standard errors inside the
-    recorded gap of 9.2."""
+    """10 episodes, fixed seed. Recorded over 1000 episodes: 17.92 +- 4.44 distinct orientations
+    against 5.64 +- 2.18 for the random policy (20 actuators); the difference of two 10-episode
+    means has a standard error of ~1.6, so a margin of 4 is ~5 standard errors inside the
+    recorded gap of 12.3."""
     env, policy, _ = load_policy("zoo:explore-cube", seed=123, episodes=10)
     trained = evaluate_policy(env, policy, 10, "explore")["metric"]["mean"]
     torch.manual_seed(0)
