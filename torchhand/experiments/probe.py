@@ -154,10 +154,11 @@ def encoders(checkpoints=()) -> dict:
 def run_probe(object: str, frames: int, checkpoints=(), *, seed: int = 0) -> dict:
     data = collect(object, frames, seed=seed)
     pose, contacts = data[keys.OBJECT_POSE], data[keys.TOUCH] > 0
-    layout = encoders()["frozen (shipped)"][0]
+    found = encoders(checkpoints)
+    layout = found["frozen (shipped)"][0]
     state = torch.cat([data[k].float() for k, _ in layout], -1)
     rows = {"raw state": probe(state, pose, contacts, seed=seed)}
-    for name, (lay, enc) in encoders(checkpoints).items():
+    for name, (lay, enc) in found.items():
         with torch.no_grad():
             code = enc(torch.cat([data[k].float() for k, _ in lay], -1))
         rows[name] = probe(code, pose, contacts, seed=seed)

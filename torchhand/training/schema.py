@@ -31,6 +31,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from torchhand.training.representation import FM_CRITICS, FM_INPUTS, FM_MODES
+
 
 class ConfigError(ValueError):
     """A config value of the wrong type or out of range (every such value, one per line)."""
@@ -153,9 +155,9 @@ RULES: dict[str, Rule] = {
     "synergy.num_synergies": _int("synergy inputs", 6, 1, nullable=True),
     "task.options.max_steps": _int("steps per episode", 100, 1),
     "fm.enabled": _bool("feed the policy the forward model's latent"),
-    "fm.critic": Rule("choice", "the critic's input; null: the mode's own", "state", nullable=True, choices=("state", "latent")),
-    "fm.mode": _choice("how the encoder is trained", ["frozen", "finetune", "auxiliary", "self_predictive"]),
-    "fm.inputs": _choice("what the policy reads", ["latent", "latent+state"]),
+    "fm.critic": Rule("choice", "the critic's input; null: the mode's own", "state", nullable=True, choices=FM_CRITICS),
+    "fm.mode": _choice("how the encoder is trained", FM_MODES),
+    "fm.inputs": _choice("what the policy reads", FM_INPUTS),
     "fm.aux_coeff": _num("the representation loss's weight", 1.0, 0),
     "fm.target_tau": _num("the target encoder's update rate", 0.01, 0, 1, low_open=True),
 }
