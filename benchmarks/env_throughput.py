@@ -28,11 +28,30 @@ from torchhand.envs.model import N_SUBSTEPS, import_gymnasium_robotics
 from torchhand.tasks import TASKS
 
 
-def time_raw_gym(object: str, steps: int) -> float:
+def stock_gym_env(object: str):
+    """gymnasium-robotics' own env through ``gym.make`` (its wrappers included), with only its joint
+    helpers replaced by torchhand's corrected ones: on MuJoCo >= 3.12 the stock helpers fail on the
+    first reset (torchhand/envs/gym_compat.py). Nothing else of the stock env changes."""
+    import dataclasses
+
     import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    from torchhand.envs.gym_compat import JOINT_SAFE_UTILS
 
     import_gymnasium_robotics()
-    env = gym.make(gym_id(object, "continuous"))
+    spec = gym.spec(gym_id(object, "continuous"))
+
+    class Stock(load_env_creator(spec.entry_point)):
+        def _initialize_simulation(self):
+            self._utils = JOINT_SAFE_UTILS
+            super()._initialize_simulation()
+
+    return gym.make(dataclasses.replace(spec, entry_point=Stock))
+
+
+def time_raw_gym(object: str, steps: int) -> float:
+    env = stock_gym_env(object)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, size=(steps, 20))
     start = time.perf_counter()

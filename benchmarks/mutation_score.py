@@ -17,6 +17,7 @@ import argparse
 import os
 import platform
 import re
+import shutil
 import subprocess
 import sys
 from collections import Counter, defaultdict
@@ -67,6 +68,9 @@ def main() -> None:
     parser.add_argument("--max-children", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
     if not args.report:
+        # a fresh copy every time: mutmut 3.10 retests mutants whose tests changed but keeps its
+        # cached verdicts when other files change (configs, data), so a reused copy can be stale
+        shutil.rmtree(ROOT / "mutants", ignore_errors=True)
         subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(args.max_children)], cwd=ROOT,
                        env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}, check=False,
                        stdout=subprocess.DEVNULL)

@@ -49,25 +49,34 @@ def main() -> None:
     parser.add_argument("--ppo-frames", type=int, default=16384)
     parser.add_argument("--sac-frames", type=int, default=4096)
     parser.add_argument("--num-envs", type=int, default=32)
+    parser.add_argument("--no-gym", action="store_true", help="skip the gym-backend rows (the slow ones)")
+    parser.add_argument("--no-compile", action="store_true", help="skip the algo.compile=true rows")
     parser.add_argument("--out", default="benchmarks/results/train_throughput.json")
     args = parser.parse_args()
     gym, native = ["env.backend=gym"], ["env.backend=native", f"env.num_envs={args.num_envs}"]
     # SAC's warm-up of random actions would inflate the rate: keep it to one batch.
     sac = ["algo.init_random_frames=1024"]
-    rows = [
-        {"backend": "gym", **measure("ppo", args.ppo_frames, gym)},
-        {"backend": f"native x{args.num_envs}", **measure("ppo", args.ppo_frames, native)},
-        {"backend": "gym", **measure("sac", args.sac_frames, gym + sac)},
-        {"backend": f"native x{args.num_envs}", **measure("sac", args.sac_frames, native + sac)},
-    ]
+    # compile time is counted: it is paid inside the first update (perf/update_total_s)
+    compiled = [] if args.no_compile else [["algo.compile=true"]]
+    rows = []
+    for algo, frames, extra in (("ppo", args.ppo_frames, []), ("sac", args.sac_frames, sac)):
+        if not args.no_gym:
+            rows.append({"backend": "gym", "compile": False, **measure(algo, frames, gym + extra)})
+        for c in [[], *compiled]:
+            rows.append({"backend": f"native x{args.num_envs}", "compile": bool(c), **measure(algo, frames, native + extra + c)})
     print(f"\nlift/egg, same config but the backend, {os.cpu_count()} cores\n")
-    print(f"{'algo':<5} {'backend':<11} {'frames':>7} {'frames/s':>9} {'collect s':>10} {'update s':>9} {'collect-only fps':>17}")
-    print("-" * 74)
+    print(f"{'algo':<5} {'backend':<11} {'compile':<8} {'frames':>7} {'frames/s':>9} {'collect s':>10} {'update s':>9} "
+          f"{'collect-only fps':>17} {'e2e/collect':>12}")
+    print("-" * 96)
     for r in rows:
-        print(f"{r['algo']:<5} {r['backend']:<11} {r['frames']:>7} {r['frames_per_s']:>9.0f} {r['collect_s']:>10.1f} {r['update_s']:>9.1f} {r['collect_frames_per_s']:>17.0f}")
+        r["end_to_end_over_collect_only"] = r["frames_per_s"] / r["collect_frames_per_s"]
+        print(f"{r['algo']:<5} {r['backend']:<11} {str(r['compile']):<8} {r['frames']:>7} {r['frames_per_s']:>9.0f} {r['collect_s']:>10.1f} "
+              f"{r['update_s']:>9.1f} {r['collect_frames_per_s']:>17.0f} {r['end_to_end_over_collect_only']:>11.2f}x")
     for algo in ("ppo", "sac"):
-        g, n = (r for r in rows if r["algo"] == algo)
-        print(f"{algo}: native / gym = {n['frames_per_s'] / g['frames_per_s']:.2f}x")
+        g = [r for r in rows if r["algo"] == algo and r["backend"] == "gym"]
+        n = [r for r in rows if r["algo"] == algo and r["backend"] != "gym" and not r["compile"]]
+        if g and n:
+            print(f"{algo}: native / gym = {n[0]['frames_per_s'] / g[0]['frames_per_s']:.2f}x")
     result = {
         "benchmark": "train_throughput",
         "task": "lift",

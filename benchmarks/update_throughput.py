@@ -51,10 +51,14 @@ class PlainSAC:
         self.opt_q = torch.optim.Adam(self.qs.parameters(), lr=lr, foreach=True)
         self.opt_alpha = torch.optim.Adam([self.log_alpha], lr=lr, foreach=True)
         self.gamma, self.tau, self.target_entropy = gamma, tau, -float(ACT)
-        self.batch = {
-            "obs": torch.randn(batch, OBS), "action": torch.rand(batch, ACT) * 2 - 1, "reward": torch.randn(batch, 1),
-            "next_obs": torch.randn(batch, OBS), "done": torch.zeros(batch, 1),
+        # a replay buffer of the thesis's size, sampled uniformly at each step as CleanRL's does (the
+        # torchhand side samples its buffer too)
+        size = 10_000
+        self.buffer = {
+            "obs": torch.randn(size, OBS), "action": torch.rand(size, ACT) * 2 - 1, "reward": torch.randn(size, 1),
+            "next_obs": torch.randn(size, OBS), "done": torch.zeros(size, 1),
         }
+        self.batch_size = batch
 
     def _sample(self, obs):
         loc, raw_scale = self.actor(obs).chunk(2, -1)
@@ -66,7 +70,8 @@ class PlainSAC:
         return a, logp
 
     def step(self) -> None:
-        b = self.batch
+        idx = torch.randint(len(self.buffer["obs"]), (self.batch_size,))
+        b = {k: v[idx] for k, v in self.buffer.items()}
         alpha = self.log_alpha.exp()
         with torch.no_grad():
             next_a, next_logp = self._sample(b["next_obs"])
@@ -224,9 +229,12 @@ def main() -> None:
     print(f"\n{'algo':5} {'compile':8} {'plain PyTorch':>14} {'torchhand':>11} {'ratio':>7}   what")
     for r in rows:
         print(f"{r['algo']:5} {str(r['compile']):8} {r['plain_ms']:11.1f} ms {r['torchhand_ms']:8.1f} ms {r['ratio']:6.2f}x   {r['what']}")
+    import mujoco
+
     out = {
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
         "machine": {"cpu_count": __import__("os").cpu_count(), "torch_threads": args.threads, "python": platform.python_version(),
-                    "torch": torch.__version__},
+                    "torch": torch.__version__, "mujoco": mujoco.__version__},
         "rounds": args.rounds, "sac_steps_per_round": args.sac_steps, "rows": rows,
     }
     write_json_atomic(Path(args.out), out)

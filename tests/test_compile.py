@@ -70,3 +70,49 @@ def test_a_failed_compile_says_how_to_turn_it_off(monkeypatch):
     with pytest.raises(RuntimeError, match="CPU compilation needs a C\\+\\+ compiler .*run with algo.compile=false"):
         forward(torch.zeros(1))
     assert _compiled(torch.nn.Identity(), False)(torch.ones(1)).item() == 1.0  # off: the module itself
+
+
+def test_compiled_sac_update_steps_as_eager():
+    """The whole SAC update with algo.compile=true (the loss and the three optimizers' step through
+    torch.compile) moves the weights as eager does: 3 gradient steps on the same transitions."""
+    import torch._inductor.config as inductor
+
+    eager, compiled, batch = agents("sac")
+    assert compiled._optimizers.compiled and not eager._optimizers.compiled
+    before = {k: v.clone() for k, v in eager.loss.state_dict().items()}
+    with inductor.patch(fallback_random=True):
+        for agent in (eager, compiled):
+            agent.cfg.init_random_frames, agent.cfg.utd_ratio = 0, 3 / batch.numel()  # exactly 3 steps
+            torch.manual_seed(2)
+            agent.update(batch.clone(), progress=0.0)
+    moved = 0
+    for k, v in eager.loss.state_dict().items():
+        # float32 Adam steps of ~lr = 3e-4 each from gradients equal to ~1e-6: 1e-5 absolute is tight
+        torch.testing.assert_close(compiled.loss.state_dict()[k], v, rtol=1e-4, atol=1e-5, msg=k)
+        moved += int(not torch.equal(v, before[k]))
+    assert moved >= 6  # the actor, both Q nets and alpha stepped (the targets too)
+
+
+def test_without_a_compiler_the_updates_run_eager_with_a_warning(monkeypatch):
+    """algo.compile=true (SAC's default) on a machine without gcc/clang: a warning that says what
+    to do, and the eager loss and optimizers (the same updates, slower), not a failure later."""
+    import torchhand.training.agents as agents_module
+
+    monkeypatch.setattr(agents_module, "_no_compiler", lambda: "no working C++ compiler was found (InvalidCxxCompiler)")
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["algo=sac", "task=lift", "object=egg", "env.num_envs=2"])
+    assert cfg.algo.compile is True  # SAC compiles by default (benchmarks/README.md)
+    env = env_from_cfg(cfg, seed=0)
+    with pytest.warns(RuntimeWarning, match="no working C\\+\\+ compiler .*updates run eager.*algo.compile=false"):
+        agent = make_agent(cfg, env, *policy_keys(cfg))
+    assert agent._loss is agent.loss and not agent._optimizers.compiled
+    monkeypatch.setattr(agents_module, "_no_compiler", lambda: None)
+    compiled = make_agent(cfg, env, *policy_keys(cfg))
+    assert compiled._loss is not compiled.loss and compiled._optimizers.compiled
+    env.close()
+
+
+def test_smoke_runs_do_not_compile():
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["algo=sac", "debug=smoke"])
+    assert cfg.algo.compile is False

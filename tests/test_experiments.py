@@ -183,3 +183,25 @@ def test_seed_statistics_on_hand_made_results():
     # pairs tuned > thesis: 0.7, 0.9 and 0.8 beat all 4; 0.6 beats 0.5 and 0.55, ties 0.6 -> 14.5 / 16
     assert imp["p"] == pytest.approx(14.5 / 16) and imp["ci"][0] <= imp["p"] <= imp["ci"][1]
     assert [r["metric_per_seed"] for r in data["rows"]][0] == [0.5, 0.6, 0.55, 0.65]
+
+
+def test_a_bad_value_in_the_last_run_fails_before_the_first_trains(tmp_path):
+    """Every job's config is validated when the experiment is planned: the error names the run and
+    the key, and no run directory was written."""
+    cmd = [sys.executable, "-m", "recipes.experiment", "experiment=exp1_ppo_vs_sac", "budget=smoke", "seeds=1",
+           f"experiment_dir={tmp_path}", f"hydra.run.dir={tmp_path}/.hydra", "+plan.runs.zz_last=['task=lift','env.num_envs=0']"]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    assert "run 'zz_last' (seed 0)" in out.stderr and "env.num_envs" in out.stderr
+    assert not (tmp_path / "exp1_ppo_vs_sac" / "smoke" / "explore_ppo").exists()
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml")))
+def test_every_planned_job_of_every_experiment_is_valid(name, tmp_path):
+    """Not only exp1-exp7: every experiment file (lift_objects, lift_drop, compile_check, ...) plans
+    jobs whose configs pass the schema (plan_jobs validates each)."""
+    cfg = compose_exp(f"experiment={name}", "budget=smoke", "seeds=1", f"experiment_dir={tmp_path}")
+    if cfg.plan.kind == "forward_model":
+        return
+    jobs = plan_jobs(cfg, [f"experiment={name}"])
+    assert jobs and all(j.seed == 0 for j in jobs)

@@ -134,3 +134,15 @@ def test_quat_to_matrix_matches_mujoco():
         mujoco.mju_quat2Mat(mat, q[i].numpy())
         assert np.allclose(ours[i].numpy().reshape(-1), mat, atol=1e-12)
     assert torch.allclose(quat_to_matrix(-q), ours)
+
+
+def test_canonical_normalizes_any_length_and_picks_the_sign():
+    """Not only unit inputs: a quaternion of length 0.5 or 3 comes back unit, with w >= 0."""
+    from torchhand.geometry import canonical
+
+    q = torch.tensor([[0.5, 0.5, 0.5, 0.5], [-0.5, 0.5, 0.5, 0.5], [0.2, 0.2, -0.2, 0.2]], dtype=torch.float64)
+    scaled = q * torch.tensor([[0.5], [3.0], [1.0]], dtype=torch.float64)
+    out = canonical(scaled)
+    torch.testing.assert_close(out.norm(dim=-1), torch.ones(3, dtype=torch.float64), rtol=0, atol=1e-12)
+    torch.testing.assert_close(out[1], -q[1] / q[1].norm())
+    assert (out[:, 0] >= 0).all()

@@ -147,6 +147,51 @@ def test_self_predictive_loss_and_its_moving_target():
     assert torch.allclose(loss.target_encoder[0].weight, 0.75 * old + 0.25 * enc[0].weight)
 
 
+def test_representation_losses_pin_their_arguments_bounds_and_names():
+    """What the losses were given reaches them (beta, pos_scale, hidden widths, activation), their
+    defaults and bounds are the documented ones, their outputs keep the logged names, and batches of
+    any shape reduce per sample (a [2, 3] batch gives the loss of its 6 rows)."""
+    fm = make_forward_model(11, 2, latent_dim=3, head="thesis", touch_dim=4, pose_dim=7)
+    layout = [("touch", 4), ("object_pose", 7)]
+    td = _hand_batch()
+    aux = ForwardModelAuxLoss(fm, layout, beta=3.0, pos_scale=0.05)
+    assert aux.coeff == 1.0  # the default weight
+    rows = aux.transitions(td)
+    assert rows.batch_size == td.batch_size
+    want = ForwardModelLoss(fm, beta=3.0, pos_scale=0.05)(rows)
+    default = ForwardModelLoss(fm)(rows)
+    for k in want.keys():
+        if k.startswith("loss_"):
+            torch.testing.assert_close(aux(td)[f"loss_fm_{k.removeprefix('loss_')}"], want[k])
+    assert any(not torch.allclose(want[k], default[k]) for k in want.keys() if k.startswith("loss_"))  # beta/pos_scale matter here
+    ForwardModelAuxLoss(fm, layout, coeff=0.0)  # 0 switches the term off: allowed
+    with pytest.raises(ValueError, match=r"coeff=-0.1 must be >= 0 \(the forward-model loss's weight"):
+        ForwardModelAuxLoss(fm, layout, coeff=-0.1)
+
+    enc = torch.nn.Sequential(torch.nn.Linear(4, 3), torch.nn.Tanh())
+    sp = SelfPredictiveLoss(enc, [("touch", 4)], latent_dim=3, action_dim=2, hidden=(17,))
+    assert (sp.coeff, sp.tau) == (1.0, 0.01)
+    linears = [m for m in sp.predictor.modules() if isinstance(m, torch.nn.Linear)]
+    assert [(m.in_features, m.out_features) for m in linears] == [(5, 17), (17, 3)]
+    assert any(isinstance(m, torch.nn.ReLU) for m in sp.predictor.modules())
+    assert not any(p.requires_grad for p in sp.target_encoder.parameters())
+    assert set(sp(td).keys()) == {"loss_self_predictive", "self_predictive_cos"}
+    SelfPredictiveLoss(enc, [("touch", 4)], latent_dim=3, action_dim=2, coeff=0.0, tau=1.0)  # both edges allowed
+    SelfPredictiveLoss(enc, [("touch", 4)], latent_dim=3, action_dim=2, coeff=0.5)
+    for bad, match in [({"coeff": -1.0}, r"coeff=-1.0 must be >= 0 \(the self-predictive"),
+                       ({"tau": 0.0}, r"tau=0.0 must be in \(0, 1\]"), ({"tau": 1.5}, r"tau=1.5 must be in \(0, 1\]")]:
+        with pytest.raises(ValueError, match=match):
+            SelfPredictiveLoss(enc, [("touch", 4)], latent_dim=3, action_dim=2, **bad)
+
+    # per-sample reductions over the last dimension: a [2, 3] batch equals its 6 rows flattened
+    torch.manual_seed(0)
+    rows6 = _hand_batch(6)
+    grid = rows6.reshape(2, 3)
+    torch.testing.assert_close(sp(grid)["loss_self_predictive"], sp(rows6)["loss_self_predictive"])
+    for k, v in aux(rows6).items():
+        torch.testing.assert_close(aux(grid)[k], v, msg=k)
+
+
 def test_latent_plus_state_feeds_both():
     for mode in ("frozen", "finetune"):
         cfg, env, rep, agent = _agent("task=lift", "object=egg", "fm=on", f"fm.mode={mode}", "fm.inputs=latent+state")
@@ -185,6 +230,25 @@ def test_sac_keeps_the_trainable_encoder_in_the_actor():
     assert all(id(p) in actor_params for p in rep.parameters() if p.requires_grad)
     with pytest.raises(ValueError, match="fm.critic=state"):
         _agent("task=lift", "object=egg", "algo=sac", "fm=on", "fm.mode=auxiliary", "fm.critic=latent")
+
+
+@pytest.mark.parametrize("algo,mode", [("sac", "auxiliary"), ("sac", "self_predictive"), ("ppo", "auxiliary")])
+def test_the_replay_buffer_keeps_what_both_losses_read(algo, mode):
+    """The agents store only the keys their losses read: the RL loss's and the representation
+    loss's (its layout at t and t+1, the applied action); an update trains on that alone."""
+    extra = (["fm.critic=state", "algo.batch_size=16", "algo.init_random_frames=0", "algo.utd_ratio=0.03125", "algo.compile=false"] if algo == "sac"
+             else ["algo.frames_per_batch=64", "algo.minibatch_size=32", "algo.epochs=1"])
+    _, env, rep, agent = _agent("task=lift", "object=egg", f"algo={algo}", "fm=on", f"fm.mode={mode}", *extra)
+    with torch.no_grad():
+        batch = env.rollout(32, agent.policy, break_when_any_done=False)  # 64 frames: 2 SAC steps
+    stats = agent.update(batch, progress=0.0)
+    stored = set(agent.buffer[:].keys(True, True))
+    want = {*agent.loss.in_keys, *(("next", k) for k in LAYOUT_KEYS), *LAYOUT_KEYS, ("next", keys.APPLIED_ACTION)}
+    assert want <= stored
+    everything = set(batch.keys(True, True))
+    assert len(stored) < len(everything) / 2  # not the whole batch: no info keys, no reward terms
+    assert ("next", keys.EPISODE_REWARD) not in stored and not any("reward_terms" in k for k in stored if isinstance(k, tuple))
+    assert any(k.startswith(("fm_", "self_predictive")) for k in stats)  # the representation loss ran on the stored rows
 
 
 @pytest.mark.parametrize("mode", TRAINABLE)

@@ -62,7 +62,7 @@ def test_sac_warm_up_ends_at_init_random_frames_even_with_a_smaller_buffer():
     from torchhand.training.agents import make_agent
 
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=["algo=sac", "task=stabilize", "run_dir=/tmp/unused", "algo.buffer_size=64",
+        cfg = compose("config", overrides=["algo=sac", "algo.compile=false", "task=stabilize", "run_dir=/tmp/unused", "algo.buffer_size=64",
                                            "algo.init_random_frames=128", "algo.batch_size=16", "algo.utd_ratio=0.25"])
     env = make_env("stabilize", "cube", num_envs=8, max_steps=20)
     agent = make_agent(cfg, env, "state")

@@ -378,3 +378,71 @@ def test_state_layout_found_at_any_depth():
     assert state_layout_of(inner) == [("touch", 92), ("actuator_pos", 20)]
     outer = TransformedEnv(inner, SynergyProjection("adhoc"))  # wrapped again by user code
     assert state_layout_of(outer) == [("touch", 92), ("actuator_pos", 20)]
+
+
+ORDER_WARNING = (
+    "DeltaActionClip sits below SynergyProjection (appended before it): it would integrate the "
+    "20 projected targets as deltas, so the synergy couplings hold only in increments, not in "
+    "absolute joint angle, and the per-step bound applies before the projection. Append "
+    "SynergyProjection first and DeltaActionClip after it (make_env's order; docs/concepts.md)."
+)
+
+
+def test_the_order_warning_is_said_once_with_its_fix():
+    """Wrong order: one UserWarning with the whole message however often the specs are read and the
+    env steps; the right order: none (tests/test_compose.py runs both orders end to end)."""
+    import warnings
+
+    from torchrl.envs import RewardSum
+
+    env = make_base_env("pen")
+    env.append_transform(DeltaActionClip(0.1))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env.append_transform(SynergyProjection("adhoc"))
+        env.action_spec, env.full_action_spec, env.input_spec
+        env.rollout(3)
+        env.append_transform(RewardSum())  # the specs are rebuilt: the projection's checks run again
+        env.action_spec
+        env.rollout(3)
+    said = [w for w in caught if "SynergyProjection" in str(w.message)]
+    assert [(w.category, str(w.message)) for w in said] == [(UserWarning, ORDER_WARNING)]
+
+
+def test_synergy_projection_keys_defaults_and_buffers():
+    """The keys it reads and writes (the public contract of the transform), the default synergy set
+    (the thesis's ad hoc one), and float32 buffers whatever the synergy table's dtypes."""
+    t = SynergyProjection()
+    assert (t.in_keys, t.out_keys, t.in_keys_inv, t.out_keys_inv) == ([keys.ACTUATOR_POS], [keys.SYNERGY_POS], [keys.ACTION], [keys.ACTION])
+    adhoc = make_synergy("adhoc")
+    assert t.num_synergies == 7 and torch.equal(t.matrix, adhoc.matrix.to(torch.float32))
+    assert {name: buf.dtype for name, buf in t.named_buffers()} == {name: torch.float32 for name, _ in t.named_buffers()}
+    env = make_base_env("pen")
+    env.append_transform(SynergyProjection("adhoc"))
+    inner = make_base_env("pen").full_action_spec[keys.ACTION]
+    spec = env.full_action_spec[keys.ACTION]
+    assert (spec.dtype, spec.device, spec.shape[-1]) == (inner.dtype, inner.device, 7)
+    obs = env.observation_spec[keys.SYNERGY_POS]
+    assert obs.device == env.observation_spec.device and obs.shape[-1] == 7
+
+
+def test_delta_action_clip_keys_defaults_bounds_and_outer_spec():
+    """The transform's keys, the thesis's default bound (0.1), max_delta in (0, 2] (2: one step
+    crosses the whole range), and the action it offers is [-1, 1] whatever the inner bounds."""
+    from torchrl.data import Bounded
+
+    t = DeltaActionClip()
+    assert t.max_delta == 0.1
+    assert (t.in_keys, t.out_keys, t.in_keys_inv, t.out_keys_inv) == ([], [keys.CTRL_TARGET], [keys.ACTION], [keys.ACTION])
+    DeltaActionClip(2.0)
+    for bad in (0.0, 2.5, -0.1):
+        with pytest.raises(ValueError, match=f"max_delta={bad}"):
+            DeltaActionClip(bad)
+    raw = RecordingEnv(HAND)
+    raw.action_spec = Bounded(0.0, 4.0, shape=(20,), dtype=torch.float64)
+    env = TransformedEnv(raw, DeltaActionClip(0.1))
+    spec = env.full_action_spec[keys.ACTION]
+    assert spec.space.low.eq(-1).all() and spec.space.high.eq(1).all() and spec.dtype == torch.float64
+    target = env.observation_spec[keys.CTRL_TARGET]
+    assert target.shape == raw.action_spec.shape and target.dtype == torch.float64
+    assert target.space.low.eq(0).all() and target.space.high.eq(4).all()

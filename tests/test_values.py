@@ -354,3 +354,48 @@ def test_reset_sim_reports_an_object_that_fell():
     assert not ok
     ok, _ = reset_sim(HAND, mujoco.MjData(model), model.qpos0.copy(), ResetOptions(), np.random.default_rng(0))
     assert ok
+
+
+def test_reset_options_refuse_bad_values_naming_them():
+    """Each wrong start option fails with its own message; the edges (a pair of angles, no noise) are allowed."""
+    for bad, message in [({"initial_wrist": "left"}, "initial_wrist='left': use None, 'random' or a pair of angles (rad)"),
+                         ({"initial_wrist": (0.1, 0.2, 0.3)}, "initial_wrist=(0.1, 0.2, 0.3): give two angles (rad) for (WRJ1, WRJ0)"),
+                         ({"initial_wrist": (0.1,)}, "initial_wrist=(0.1,): give two angles (rad) for (WRJ1, WRJ0)"),
+                         ({"position_std": -0.01}, "position_std=-0.01 must be >= 0")]:
+        with pytest.raises(ValueError) as err:
+            ResetOptions(**bad)
+        assert str(err.value) == message
+    ResetOptions(initial_wrist=(0.1, 0.2), position_std=0.0)
+
+
+def test_a_fixed_wrist_is_held_and_clipped_to_its_control_range():
+    """``initial_wrist=(a, b)`` sets the two wrist targets of every start to (a, b), each clipped to
+    its actuator's control range (read from the MuJoCo model); the other targets stay at rest."""
+    model = HAND.model
+    w = HAND.wrist_index
+    low, high = model.actuator_ctrlrange[w, 0], model.actuator_ctrlrange[w, 1]
+    _, _, ctrl = _starts(seed=0, initial_wrist=(-0.3, 0.2))
+    np.testing.assert_array_equal(ctrl[:, w], np.broadcast_to([-0.3, 0.2], ctrl[:, w].shape))
+    _, _, far = _starts(seed=0, initial_wrist=(-50.0, 50.0))
+    np.testing.assert_array_equal(far[:, w], np.broadcast_to([low[0], high[1]], far[:, w].shape))
+    _, _, other = _starts(seed=0, initial_wrist=(50.0, -50.0))
+    np.testing.assert_array_equal(other[:, w], np.broadcast_to([high[0], low[1]], other[:, w].shape))
+    rest = np.delete(np.arange(model.nu), w)
+    np.testing.assert_array_equal(far[:, rest], _starts(seed=0)[2][:, rest])
+
+
+def test_the_full_synergy_sets_name_their_inputs_and_refuse_a_cut():
+    """full20 / full18: one input per actuator (full18 without the two wrist actuators), named after
+    them; their sizes are fixed, so num_synergies other than it is refused; the default set is adhoc."""
+    from torchhand.envs import hand_model as _hand
+
+    hand = _hand("cube")
+    full20, full18 = make_synergy("full20"), make_synergy("full18")
+    assert (full20.name, full18.name, make_synergy().name) == ("full20", "full18", "adhoc")
+    assert full20.input_names == tuple(hand.actuator_names)
+    wrist = {hand.actuator_names[i] for i in hand.wrist_index}
+    assert full18.input_names == tuple(n for n in hand.actuator_names if n not in wrist) and len(wrist) == 2
+    for name, k in (("full20", 20), ("full18", 18), ("adhoc", 7)):
+        make_synergy(name, num_synergies=k)  # its own size is fine
+        with pytest.raises(ValueError, match=f"num_synergies=5 out of range: '{name}' has exactly {k} inputs"):
+            make_synergy(name, num_synergies=5)

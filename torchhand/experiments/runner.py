@@ -113,10 +113,10 @@ def plan_jobs(cfg: DictConfig, overrides: list[str] = ()) -> list[Job]:
             common = [*base, *run_overrides, f"seed={seed}", f"eval_episodes={budget.eval_episodes}", "progress=false"]
             if plan.kind == "runs":
                 for obj in plan.get("objects", [cfg.object.name]):
-                    full = _composed_frames(common + [f"object={obj}"])
                     # with plan.objects, every run is named after its object, whichever subset a
                     # command runs (plan.objects=[egg] now and all three later share directories)
                     name = f"{run}_{obj}" if plan.get("objects") else run
+                    full = int(_checked(common + [f"object={obj}"], plan.name, name, seed).total_frames)
                     jobs.append(Job(run=name, seed=seed, dir=root / name / f"seed{seed}", object=obj,
                                     overrides=common + [f"object={obj}"], frames=_frames(cfg, full), label=name))
             else:
@@ -125,6 +125,7 @@ def plan_jobs(cfg: DictConfig, overrides: list[str] = ()) -> list[Job]:
                 for i, obj in enumerate(plan.curriculum):
                     counts[obj] = counts.get(obj, 0) + 1
                     label = f"{obj.capitalize()}{counts[obj]}"
+                    _checked(common + [f"object={obj}"], plan.name, f"{run} ({label})", seed)
                     job_dir = root / run / f"seed{seed}" / f"p{i}_{obj}"
                     jobs.append(Job(run=run, seed=seed, dir=job_dir, object=obj, period=i, init_from=previous, label=label,
                                     overrides=common + [f"object={obj}"], frames=_frames(cfg, int(plan.period_frames))))
@@ -179,9 +180,22 @@ def seed_list(seeds) -> list[int]:
     raise ValueError(f"seeds={seeds!r}: give a count (seeds=4 runs seeds 0-3) or a list of seeds >= 0 (seeds=[2,3])")
 
 
-def _composed_frames(overrides: list[str]) -> int:
+def _composed(overrides: list[str]) -> DictConfig:
     with _hydra(CONF_DIR):
-        return int(compose("config", overrides=[o for o in overrides if not o.startswith("hydra")]).total_frames)
+        return compose("config", overrides=[o for o in overrides if not o.startswith("hydra")])
+
+
+def _checked(overrides: list[str], experiment: str, run: str, seed: int) -> DictConfig:
+    """One job's composed config, validated when the experiment is planned: a wrong value in its
+    last run fails the command at once, not after hours of the runs before it."""
+    from torchhand.training.schema import ConfigError, validate
+
+    cfg = _composed(overrides)
+    try:
+        validate(cfg)
+    except ConfigError as err:
+        raise ConfigError(f"{experiment}, run {run!r} (seed {seed}), checked before any run trains: {err}") from None
+    return cfg
 
 
 def run_job(job: Job) -> None:

@@ -33,6 +33,10 @@ def _state_of(tensordict: TensorDictBase, layout: Sequence[tuple[str, int]], *, 
     return torch.cat([tensordict.get(("next", k) if next else k).float() for k, _ in layout], dim=-1)
 
 
+def _unique_keys(names: Sequence) -> list:
+    return list(dict.fromkeys(names))
+
+
 class ForwardModelAuxLoss(LossModule):
     """The forward model's loss (:class:`ForwardModelLoss`, thesis or contact) on a batch of RL
     transitions, each term scaled by ``coeff``: the thesis's outlook, the encoder trained by the
@@ -67,6 +71,9 @@ class ForwardModelAuxLoss(LossModule):
         self.fm_loss = ForwardModelLoss(forward_model, loss=loss, beta=beta, pos_scale=pos_scale)
         self.layout = [(str(k), int(w)) for k, w in layout]
         self.coeff = float(coeff)
+        #: what :meth:`forward` reads of a batch (the agents' replay buffers keep only what their losses read)
+        self.in_keys = _unique_keys([k for k, _ in self.layout] + [("next", k) for k, _ in self.layout]
+                                    + [("next", keys.APPLIED_ACTION), ("next", keys.TOUCH), ("next", keys.OBJECT_POSE)])
 
     def transitions(self, tensordict: TensorDictBase) -> TensorDict:
         """The forward model's rows (``state``, ``action``, ``next_touch``, ``next_pose``) of a batch."""
@@ -131,6 +138,9 @@ class SelfPredictiveLoss(LossModule):
                              activation_class=nn.ReLU)
         self.layout = [(str(k), int(w)) for k, w in layout]
         self.coeff, self.tau = float(coeff), float(tau)
+        #: what :meth:`forward` reads of a batch
+        self.in_keys = _unique_keys([k for k, _ in self.layout] + [("next", k) for k, _ in self.layout]
+                                    + [("next", keys.APPLIED_ACTION)])
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         z = self.encoder(_state_of(tensordict, self.layout))

@@ -7,6 +7,7 @@ from ``torchrl.objectives``; the agents only wire networks, optimizers and minib
 from __future__ import annotations
 
 import math
+import warnings
 
 import torch
 from hydra.utils import instantiate
@@ -61,10 +62,44 @@ def _unique(*groups) -> list[torch.nn.Parameter]:
     return out
 
 
+def _replay_keys(loss, aux, *extra) -> list:
+    """What the losses read of a transition, the only keys a replay buffer stores: a collector
+    batch holds ~50 leaves (every observation, info and reward term, at t and t+1), the SAC loss
+    reads 6, and each minibatch sample indexes every stored leaf (and a large buffer keeps each)."""
+    names = [*loss.in_keys, *extra, *(() if aux is None else aux.in_keys)]
+    return list(dict.fromkeys(names))
+
+
 def _after_step(aux) -> None:
     """After an optimizer step: the self-predictive loss moves its target encoder."""
     if aux is not None and hasattr(aux, "update_target"):
         aux.update_target()
+
+
+def _no_compiler() -> str | None:
+    """Why CPU inductor cannot build here, or None. Inductor's own compiler search (``CXX``, then
+    c++ / g++ / clang++), a private helper: any failure of it counts as "no compiler"."""
+    try:
+        from torch._inductor.cpp_builder import get_cpp_compiler
+
+        get_cpp_compiler()
+    except Exception as err:  # noqa: BLE001 - InvalidCxxCompiler, or the helper moved
+        return f"no working C++ compiler was found ({type(err).__name__})"
+    return None
+
+
+def compile_wanted(algo: DictConfig) -> bool:
+    """``algo.compile``, unless torch.compile cannot build on this machine: then the updates run
+    eager (the same losses, only slower) and a warning says how to get the compiled ones."""
+    if not bool(algo.get("compile", False)):
+        return False
+    reason = _no_compiler()
+    if reason is not None:
+        warnings.warn(f"algo.compile=true but {reason}: the updates run eager (the same losses, slower). Install gcc or "
+                      "clang (or set CXX) to compile them, or set algo.compile=false to silence this.", RuntimeWarning,
+                      stacklevel=3)
+        return False
+    return True
 
 
 def _compiled(loss: torch.nn.Module, enabled: bool):
@@ -73,11 +108,13 @@ def _compiled(loss: torch.nn.Module, enabled: bool):
     working C++ compiler the first call fails: the message says how to turn it off."""
     if not enabled:
         return loss
-    compiled = torch.compile(loss)
+    return _with_compile_message(torch.compile(loss))
 
-    def forward(batch):
+
+def _with_compile_message(compiled):
+    def forward(*args):
         try:
-            return compiled(batch)
+            return compiled(*args)
         except Exception as err:  # dynamo's and inductor's errors (no compiler, unsupported op) are long
             if type(err).__module__.startswith(("torch._dynamo", "torch._inductor")):
                 raise RuntimeError(
@@ -87,6 +124,29 @@ def _compiled(loss: torch.nn.Module, enabled: bool):
             raise
 
     return forward
+
+
+class _Optimizers:
+    """Several optimizers stepped as one (what :class:`UpdateGuard` steps), their ``step`` through
+    ``torch.compile`` where ``compiled``: inductor fuses the foreach Adam kernels of all of them
+    into a few loops (benchmarks/update_throughput.py). Only for a constant learning rate: dynamo
+    bakes a float lr into the graph, so an annealed one would recompile at every change."""
+
+    def __init__(self, optimizers, compiled: bool = False):
+        self.optimizers = list(optimizers)
+        self.compiled = compiled
+        self._step = _with_compile_message(torch.compile(self._step_all)) if compiled else self._step_all
+
+    def _step_all(self) -> None:
+        for opt in self.optimizers:
+            opt.step()
+
+    def step(self) -> None:
+        self._step()
+
+    def zero_grad(self) -> None:
+        for opt in self.optimizers:
+            opt.zero_grad()
 
 
 class PPOAgent:
@@ -106,8 +166,10 @@ class PPOAgent:
         self.optimizer = instantiate(cfg.optimizer)(_unique(self.loss.parameters(), () if self.aux is None else self.aux.parameters()))
         # cached: walking the module tree for clip_grad_norm_ at every minibatch costs
         self._params = [p for group in self.optimizer.param_groups for p in group["params"]]
-        self._loss = _compiled(self.loss, bool(cfg.get("compile", False)))
+        self._loss = _compiled(self.loss, compile_wanted(cfg))
         self.lr = self.optimizer.param_groups[0]["lr"]
+        tk = self.loss.tensor_keys  # and what GAE wrote for it: advantages, targets, V(s_t) for value clipping
+        self._keys = _replay_keys(self.loss, self.aux, tk.advantage, tk.value_target, tk.value)
         self.buffer = ReplayBuffer(
             storage=LazyTensorStorage(cfg.frames_per_batch),
             sampler=SamplerWithoutReplacement(),
@@ -129,7 +191,7 @@ class PPOAgent:
         with torch.no_grad():
             self.gae(batch)
         self.buffer.empty()
-        self.buffer.extend(batch.reshape(-1))
+        self.buffer.extend(batch.select(*self._keys).reshape(-1))
         if self.cfg.anneal_lr:
             for group in self.optimizer.param_groups:
                 group["lr"] = self.lr * max(1.0 - progress, 0.0)
@@ -184,10 +246,16 @@ class SACAgent:
                                                 () if self.aux is None else self.aux.parameters()))
         self.optimizer_critic = make_opt(list(self.loss.qvalue_network_params.flatten_keys().values()))
         self.optimizer_alpha = make_opt([self.loss.log_alpha])
-        self._optimizers = [self.optimizer_actor, self.optimizer_critic, self.optimizer_alpha]
+        compiled = compile_wanted(cfg)
+        self._optimizers = _Optimizers([self.optimizer_actor, self.optimizer_critic, self.optimizer_alpha],
+                                       compiled=compiled)  # SAC's lr is constant
         # cached: walking the module tree for clip_grad_norm_ at every step costs
-        self._params = [p for opt in self._optimizers for group in opt.param_groups for p in group["params"]]
-        self._loss = _compiled(self.loss, bool(cfg.get("compile", False)))
+        self._params = [p for opt in self._optimizers.optimizers for group in opt.param_groups for p in group["params"]]
+        self._loss = _compiled(self.loss, compiled)
+        # SACLoss.in_keys lists the actor's inputs, not the Q networks': with a trainable encoder the
+        # actor reads the layout's observations while the Q networks read the state, at t and t+1
+        q_obs = [k for k in self.qvalue.in_keys if k != self.loss.tensor_keys.action]
+        self._keys = _replay_keys(self.loss, self.aux, *q_obs, *(("next", k) if isinstance(k, str) else ("next", *k) for k in q_obs))
         self.buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
         self.guard = UpdateGuard()
 
@@ -209,7 +277,7 @@ class SACAgent:
         The count, not the buffer's length, decides: the buffer can be smaller than the warm-up
         (the thesis's 10,000 against the reference's 25,600), and a resumed run must not wait again.
         """
-        self.buffer.extend(batch.reshape(-1))
+        self.buffer.extend(batch.select(*self._keys).reshape(-1))
         seen = len(self.buffer) if frames is None else frames
         if seen < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:
             return {}
@@ -223,11 +291,10 @@ class SACAgent:
             if self.aux is not None:  # the representation's own loss, on the same transitions
                 terms.update(_loss_terms(self.aux(minibatch)))
             total = sum(terms.values())  # SACLoss detaches across terms: one backward trains all three
-            for opt in self._optimizers:
-                opt.zero_grad()
+            self._optimizers.zero_grad()
             total.backward()
             norm = torch.nn.utils.clip_grad_norm_(self._params, self.cfg.max_grad_norm or float("inf"), foreach=True)
-            if not self.guard.step(norm, *self._optimizers):
+            if not self.guard.step(norm, self._optimizers):
                 skipped += 1
                 continue
             self.target_update.step()

@@ -27,6 +27,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from torchhand import keys
+from torchhand.transforms.forward_model import encode
 
 FM_MODES = ("frozen", "finetune", "auxiliary", "self_predictive")
 FM_INPUTS = ("latent", "latent+state")
@@ -93,9 +94,7 @@ class _Code(nn.Module):
         self.bottleneck, self.n_layout = bottleneck, n_layout
 
     def forward(self, *obs: torch.Tensor) -> torch.Tensor:
-        state = torch.cat([o.float() for o in obs[: self.n_layout]], dim=-1)
-        code = self.bottleneck(state)
-        return torch.cat([code, *(o.to(code.dtype) for o in obs[self.n_layout :])], dim=-1)
+        return encode(self.bottleneck, obs[: self.n_layout], obs[self.n_layout :])
 
 
 @dataclass
@@ -114,8 +113,11 @@ class Representation:
     aux: nn.Module | None = None
     bottleneck: nn.Module | None = field(default=None, repr=False)
 
-    def parameters(self):
-        return list(self.bottleneck.parameters()) + ([] if self.aux is None else list(self.aux.parameters()))
+    def parameters(self) -> list[nn.Parameter]:
+        """The encoder's and the representation loss's parameters, each once (in auxiliary mode the
+        loss holds the encoder itself)."""
+        out = list(self.bottleneck.parameters()) + ([] if self.aux is None else list(self.aux.parameters()))
+        return list({id(p): p for p in out}.values())
 
 
 def make_representation(cfg: DictConfig, env) -> Representation | None:

@@ -117,10 +117,8 @@ class ForwardModelEncoding(Transform):
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         with torch.no_grad():
-            state = torch.cat([next_tensordict.get(k).float() for k, _ in self.layout], dim=-1)
-            code = self.encoder(state)
-            if self.append_keys:
-                code = torch.cat([code, *(next_tensordict.get(k).to(code.dtype) for k in self.append_keys)], dim=-1)
+            code = encode(self.encoder, [next_tensordict.get(k) for k, _ in self.layout],
+                          [next_tensordict.get(k) for k in self.append_keys])
         next_tensordict.set(self.out_key, code)
         return next_tensordict
 
@@ -157,6 +155,15 @@ class ForwardModelEncoding(Transform):
 
     def extra_repr(self) -> str:
         return f"latent_dim={self.latent_dim}, layout={[k for k, _ in self.layout]}, append_keys={self.append_keys}"
+
+
+def encode(encoder: nn.Module, layout_obs: Sequence[torch.Tensor], appended: Sequence[torch.Tensor] = ()) -> torch.Tensor:
+    """``[code, appended...]``: the encoder on the layout's observations concatenated in float32 (as
+    the forward model was trained), then the appended observations in the code's dtype. The one
+    definition of the policy's input, frozen (:class:`ForwardModelEncoding`) or trained
+    (``fm.mode=finetune|auxiliary|self_predictive``)."""
+    code = encoder(torch.cat([o.float() for o in layout_obs], dim=-1))
+    return torch.cat([code, *(o.to(code.dtype) for o in appended)], dim=-1) if appended else code
 
 
 def _encoder_net(model: nn.Module) -> nn.Module:

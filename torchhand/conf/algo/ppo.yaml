@@ -8,7 +8,8 @@ minibatch_size: 512
 epochs: 10
 max_grad_norm: 0.5
 anneal_lr: true
-compile: false                     # torch.compile the loss step (benchmarks/update_throughput.py: measure before turning on)
+compile: false                     # torch.compile of the loss: 1.45x -> 1.25x the plain update, but ~8 s to compile against
+                                   # ~1 % of a 700k-frame run saved (benchmarks/README.md): off
 gae:
   _target_: torchrl.objectives.value.GAE
   _partial_: true

@@ -8,7 +8,8 @@ batch_size: 256
 buffer_size: 10000
 gamma: 0.99
 max_grad_norm: null
-compile: false                     # torch.compile the loss step (benchmarks/update_throughput.py: measure before turning on)
+compile: true                      # torch.compile of the loss and the optimizer step: 1.40x -> 1.19x the plain-PyTorch step,
+                                   # ~30 s to compile, paid back after ~5k updates (benchmarks/README.md); eager without a C++ compiler
 loss:
   _target_: torchrl.objectives.SACLoss
   _partial_: true

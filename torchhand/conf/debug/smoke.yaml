@@ -9,3 +9,4 @@ task:
     max_steps: 100
 algo:
   frames_per_batch: 1024
+  compile: false                    # a few dozen updates: compiling them (~30 s) would cost more than it saves
