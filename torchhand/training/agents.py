@@ -103,9 +103,9 @@ def compile_wanted(algo: DictConfig) -> bool:
 
 
 def _compiled(loss: torch.nn.Module, enabled: bool):
-    """The loss module's forward, through ``torch.compile`` where ``algo.compile=true`` (the loss
-    stays torchrl's; what compiles is its graph, backward included through AOTAutograd). Without a
-    working C++ compiler the first call fails: the message says how to turn it off."""
+    """The loss module's forward, through ``torch.compile`` where ``enabled`` (:func:`compile_wanted`:
+    the loss stays torchrl's; what compiles is its graph, backward included through AOTAutograd). A
+    compile that fails all the same (an unsupported op, a broken toolchain) says how to turn it off."""
     if not enabled:
         return loss
     return _with_compile_message(torch.compile(loss))

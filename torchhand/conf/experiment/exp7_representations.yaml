@@ -6,6 +6,10 @@
 # tuned recipe (conf/algo/ppo_tuned.yaml and the settings its study chose). docs/representations.md.
 # The thesis's budgets are 1.5M (explore) and 700k (lift) frames per run: 30 runs per seed; on the
 # project's 2-core machine budget=short (a tenth) is what fits (docs/results.md says which was run).
+# Lift uses a drop weight of -250 instead of eq. 3.5's -10: with all 20 actuators the tuned recipe
+# otherwise learns to throw the egg off at once, which eq. 3.5 pays better than holding it on the
+# palm (conf/experiment/lift_drop.yaml; docs/results.md, "Tuning"); the thesis-settings variant
+# (exp7_representations_thesis) keeps -10, under which its policies do not drop the egg.
 plan:
   name: exp7_representations
   kind: runs
@@ -17,9 +21,9 @@ plan:
     explore_finetune: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=finetune]
     explore_auxiliary: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=auxiliary]
     explore_self_predictive: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=self_predictive]
-    lift_state: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-    lift_frozen: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=frozen]
-    lift_finetune: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=finetune]
-    lift_auxiliary: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=auxiliary]
-    lift_self_predictive: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=self_predictive]
+    lift_state: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, task.options.weights.drop=-250.0]
+    lift_frozen: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=frozen, task.options.weights.drop=-250.0]
+    lift_finetune: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=finetune, task.options.weights.drop=-250.0]
+    lift_auxiliary: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=auxiliary, task.options.weights.drop=-250.0]
+    lift_self_predictive: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=self_predictive, task.options.weights.drop=-250.0]
   eval_objects: []
