@@ -196,10 +196,10 @@ def test_a_bad_value_in_the_last_run_fails_before_the_first_trains(tmp_path):
     assert not (tmp_path / "exp1_ppo_vs_sac" / "smoke" / "explore_ppo").exists()
 
 
-@pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml")))
+@pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml") if p.stem not in EXPERIMENTS))
 def test_every_planned_job_of_every_experiment_is_valid(name, tmp_path):
-    """Not only exp1-exp7: every experiment file (lift_objects, lift_drop, compile_check, ...) plans
-    jobs whose configs pass the schema (plan_jobs validates each)."""
+    """Beyond exp1-exp7 (planned above): every other experiment file (lift_objects, lift_drop,
+    compile_check, ...) plans jobs whose configs pass the schema (plan_jobs validates each)."""
     cfg = compose_exp(f"experiment={name}", "budget=smoke", "seeds=1", f"experiment_dir={tmp_path}")
     if cfg.plan.kind == "forward_model":
         return
