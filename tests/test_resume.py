@@ -124,3 +124,71 @@ def test_fm_on_feeds_the_latent_to_the_actor(critic):
     moved[keys.STATE] = moved[keys.STATE] + 5.0
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         assert torch.equal(agent.actor(inputs.clone())[keys.ACTION], agent.actor(moved)[keys.ACTION])
+
+
+# --- SAC: the replay buffer comes back with the weights -----------------------------------------
+SAC = ["task=stabilize", "object=cube", "algo=sac", "debug=smoke", "algo.utd_ratio=0.05", "algo.init_random_frames=1024",
+       "algo.buffer_size=4096", "total_frames=2048", "eval_episodes=2"]
+
+
+def _replay(run_dir):
+    return torch.load(run_dir / "checkpoints" / "replay.pt", map_location="cpu", weights_only=True)
+
+
+def _rows(saved):
+    return TensorDict.from_dict(saved["buffer"]["_storage"]["_storage"], auto_batch_size=True, batch_dims=1)
+
+
+@pytest.fixture(scope="module")
+def sac_run(tmp_path_factory):
+    """A short SAC run (2048 frames, 2 batches) whose checkpoints hold its replay buffer."""
+    run_dir = tmp_path_factory.mktemp("sac")
+    run(train_cmd(run_dir, *SAC))
+    return run_dir
+
+
+def test_sac_resume_refills_the_replay_buffer(sac_run, tmp_path):
+    """A resumed SAC run goes on with the transitions it had collected: the buffer saved beside
+    last.pt is loaded, its rows kept in place and the new ones written after them (an empty-buffer
+    resume would count 2048 writes and hold the new rows first)."""
+    shutil.copytree(sac_run, tmp_path / "run")
+    run_dir = tmp_path / "run"
+    saved = _replay(run_dir)
+    assert saved["frames"] == 2048 and saved["buffer"]["_writer"]["_write_count"] == 2048
+    before = _rows(saved)[:2048]
+    out = run(train_cmd(run_dir, *SAC, "total_frames=4096", "resume=true"))
+    assert "empty replay buffer" not in out.stderr
+    after = _replay(run_dir)
+    assert after["frames"] == 4096 and after["buffer"]["_writer"]["_write_count"] == 4096
+    rows = _rows(after)
+    for key in before.keys(include_nested=True, leaves_only=True):
+        assert torch.equal(rows[:2048][key], before[key]), key
+    assert not torch.equal(rows[2048:3072]["state"], before["state"][:1024])  # new transitions, not a copy
+
+
+def test_sac_resume_with_another_runs_buffer_warns_and_goes_on(sac_run, tmp_path):
+    """A buffer that is not last.pt's (a kill between the two writes) is not loaded: the run says
+    so and continues on an empty buffer."""
+    shutil.copytree(sac_run, tmp_path / "run")
+    run_dir = tmp_path / "run"
+    path = run_dir / "checkpoints" / "replay.pt"
+    torch.save({**_replay(run_dir), "frames": 1024}, path)
+    out = run(train_cmd(run_dir, *SAC, "total_frames=4096", "resume=true"))
+    assert "resuming at 2048 frames with an empty replay buffer" in out.stderr and "saved at 1024 frames" in out.stderr
+    assert _replay(run_dir)["buffer"]["_writer"]["_write_count"] == 2048  # only this run's batches
+
+
+def test_load_replay_refuses_what_it_cannot_use(tmp_path):
+    """No file, a truncated one, one of other frames, one that is no buffer: ``(None, why)``."""
+    from torchhand.training.checkpoint import load_replay, save_replay
+
+    path = tmp_path / "replay.pt"
+    assert load_replay(path, 10) == (None, f"no replay buffer was saved ({path} is missing)")
+    save_replay(path, 10, {"_writer": {"_cursor": 3}})
+    assert load_replay(path, 10) == ({"_writer": {"_cursor": 3}}, None)
+    assert load_replay(path, 11)[1] == f"{path} was saved at 10 frames, the checkpoint at 11"
+    path.write_bytes(path.read_bytes()[:40])
+    assert load_replay(path, 10)[0] is None and "is unreadable" in load_replay(path, 10)[1]
+    torch.save({"frames": 10}, path)
+    assert load_replay(path, 10) == (None, f"{path} is not a torchhand replay buffer")
+    assert not list(tmp_path.glob(".*.tmp"))  # the atomic write left no temp file

@@ -152,6 +152,9 @@ class _Optimizers:
 class PPOAgent:
     """ClipPPOLoss with GAE advantages, several epochs of shuffled minibatches per batch."""
 
+    #: its buffer holds one batch and is emptied before the next: a checkpoint needs none of it
+    keeps_replay = False
+
     def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int,
                  representation=None):
         self.cfg = cfg
@@ -186,6 +189,7 @@ class PPOAgent:
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"optimizer": self.optimizer}
+
 
     def update(self, batch: TensorDictBase, progress: float, frames: int | None = None) -> dict[str, float]:
         with torch.no_grad():
@@ -224,6 +228,9 @@ class PPOAgent:
 
 class SACAgent:
     """SACLoss with twin Q networks, SoftUpdate targets and a uniform replay buffer."""
+
+    #: a resume must refill the buffer (:meth:`replay_state`, ``checkpoints/replay.pt``)
+    keeps_replay = True
 
     def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int,
                  representation=None):
@@ -269,6 +276,15 @@ class SACAgent:
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"actor": self.optimizer_actor, "critic": self.optimizer_critic, "alpha": self.optimizer_alpha}
+
+    def replay_state(self) -> dict:
+        """The replay buffer's contents and write cursor (TorchRL's ``state_dict``: tensors and
+        numbers, readable with ``weights_only=True``). Without it a resumed run restarts on an empty
+        buffer and trains on a handful of fresh transitions until it fills again."""
+        return self.buffer.state_dict()
+
+    def load_replay_state(self, state: dict) -> None:
+        self.buffer.load_state_dict(state)
 
     def update(self, batch: TensorDictBase, progress: float, frames: int | None = None) -> dict[str, float]:
         """One batch: store it, then ``utd_ratio`` gradient steps per frame once the warm-up is over.

@@ -74,6 +74,41 @@ def load_checkpoint(path: str | Path) -> dict:
     return payload
 
 
+def save_replay(path: str | Path, frames: int, state: dict) -> Path:
+    """Write an off-policy agent's replay buffer beside the checkpoints, atomically, tagged with the
+    frame count of the checkpoint it belongs to. It is its own file (``checkpoints/replay.pt``, one
+    copy, overwritten) so the periodic ``frames_*.pt`` stay small; it is written before
+    ``last.pt``, so a kill between the two leaves a buffer newer than ``last.pt``, which
+    :func:`load_replay` then refuses."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        torch.save({"version": CHECKPOINT_VERSION, "frames": int(frames), "buffer": state}, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def load_replay(path: str | Path, frames: int) -> tuple[dict | None, str | None]:
+    """The replay buffer saved with the checkpoint of ``frames``, or ``(None, why not)``: no file,
+    a file of another frame count (a kill between the buffer and ``last.pt``, or a resume from an
+    older ``frames_*.pt``), or an unreadable one. The caller then starts on an empty buffer."""
+    path = Path(path)
+    if not path.is_file():
+        return None, f"no replay buffer was saved ({path} is missing)"
+    try:
+        saved = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - truncated or corrupted: the run goes on without it
+        return None, f"{path} is unreadable ({type(err).__name__}: {str(err)[:120]})"
+    if not isinstance(saved, dict) or "buffer" not in saved:
+        return None, f"{path} is not a torchhand replay buffer"
+    if int(saved.get("frames", -1)) != int(frames):
+        return None, f"{path} was saved at {saved.get('frames')} frames, the checkpoint at {frames}"
+    return saved["buffer"], None
+
+
 def is_zoo(checkpoint) -> bool:
     return isinstance(checkpoint, str) and checkpoint.startswith(ZOO_PREFIX)
 

@@ -22,7 +22,7 @@ from torchhand.data import TransitionWriter, transitions_from_batch
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
 from torchhand.training.agents import agent_kind, make_agent
-from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
+from torchhand.training.checkpoint import check_compatible, load_checkpoint, load_replay, save_checkpoint, save_replay
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
 from torchhand.training.representation import make_representation
@@ -114,6 +114,7 @@ class Run:
         self.dir = Path(run_dir)
         self.checkpoints = self.dir / "checkpoints"
         self.last = self.checkpoints / "last.pt"
+        self.replay = self.checkpoints / "replay.pt"  # an off-policy agent's buffer, at last.pt's frames
         self.eval_json = self.dir / "eval.json"
         self.transitions = self.dir / "transitions"
 
@@ -189,6 +190,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         check_compatible(payload["meta"], current)
         load_policy_into(payload, agent, env, with_optimizers=True)
         torch.set_rng_state(payload["rng"]["torch"])
+        _load_replay(agent, run, frames)
     elif cfg.init_from:
         start = load_checkpoint(cfg.init_from)
         check_compatible(start["meta"], current, source=f"init_from checkpoint {cfg.init_from}")
@@ -320,9 +322,26 @@ def _checkpoint(cfg, run, agent, env, frames: int) -> str | None:
         warnings.warn(f"frames {frames}: non-finite weights or statistics; the checkpoint is not written and "
                       f"{run.last} keeps the last good one", stacklevel=2)
         return None
+    if agent.keeps_replay:  # before last.pt: see save_replay
+        save_replay(run.replay, frames, agent.replay_state())
     save_checkpoint(run.checkpoints / f"frames_{frames:09d}.pt", snapshot)
     save_checkpoint(run.last, snapshot)
     return str(run.last)
+
+
+def _load_replay(agent, run, frames: int) -> None:
+    """A resumed off-policy run refills its replay buffer from ``replay.pt``; where that cannot
+    be done it says so and starts on an empty buffer (the run is still valid, only not the same as
+    an uninterrupted one)."""
+    import warnings
+
+    if not agent.keeps_replay:  # on-policy: nothing is kept between batches
+        return
+    state, why_not = load_replay(run.replay, frames)
+    if state is None:
+        warnings.warn(f"resuming at {frames} frames with an empty replay buffer: {why_not}", stacklevel=2)
+        return
+    agent.load_replay_state(state)
 
 
 def _intermediate_eval(cfg, policy, train_env) -> float:
