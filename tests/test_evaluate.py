@@ -35,14 +35,17 @@ def test_unbatched_and_batched_evaluation_agree_on_the_format():
 
 def test_evaluation_is_deterministic_and_the_trained_policy_takes_its_mode():
     """The same env seed gives the same numbers; the trained policy's numbers do not depend on
-    torch's generator (it acts on the mode of its distribution, no sampling), while the random
-    policy's do (a policy that sampled would make every evaluation a different number)."""
+    torch's generator (it acts on the mode of its distribution, no sampling; a policy that sampled
+    would make every evaluation a different number). The random policy draws from its own seeded
+    generator: its numbers follow ``random_seed``, not the global generator's state (which a
+    training run before it has moved by an amount that depends on the run), and leave that state
+    as it was."""
     from torchhand.models import make_actor
 
-    def evaluate(torch_seed, policy):
+    def evaluate(torch_seed, policy, **kwargs):
         env = make_env("lift", "egg", num_envs=4, max_steps=20, seed=3)
         torch.manual_seed(torch_seed)
-        return evaluate_policy(env, policy, episodes=4, task="lift")
+        return evaluate_policy(env, policy, episodes=4, task="lift", **kwargs)
 
     torch.manual_seed(0)
     env = make_env("lift", "egg", num_envs=4, max_steps=20, seed=3)
@@ -51,7 +54,11 @@ def test_evaluation_is_deterministic_and_the_trained_policy_takes_its_mode():
         actor.module[0].module[0][-1].bias[7:] = 3.0
     first, again, other_torch_seed = evaluate(0, actor), evaluate(0, actor), evaluate(1, actor)
     assert first == again == other_torch_seed
-    assert evaluate(0, None) == evaluate(0, None) != evaluate(1, None)
+    assert evaluate(0, None) == evaluate(0, None) == evaluate(1, None) != evaluate(0, None, random_seed=1)
+    torch.manual_seed(7)
+    state = torch.get_rng_state()
+    evaluate_policy(make_env("lift", "egg", num_envs=4, max_steps=20, seed=3), None, episodes=4, task="lift")
+    assert torch.equal(torch.get_rng_state(), state)
 
 
 def test_a_batched_round_stops_when_every_counted_hand_has_ended():

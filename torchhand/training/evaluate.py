@@ -38,8 +38,13 @@ def _stats(values: list[float]) -> dict:
 
 
 @torch.no_grad()
-def evaluate_policy(env, policy, episodes: int, task: str) -> dict:
+def evaluate_policy(env, policy, episodes: int, task: str, *, random_seed: int = 0) -> dict:
     """Run ``episodes`` episodes; ``policy=None`` acts uniformly at random (the untrained baseline).
+
+    The random policy draws its actions from torch's generator seeded with ``random_seed`` inside
+    ``torch.random.fork_rng``: its numbers depend on the env's seed and ``random_seed`` only, not on
+    how much of the global generator a training run used before, and the caller's generator state
+    is left as it was.
 
     The trained policy acts deterministically (the mode of its tanh-Gaussian). On a batched env
     (``env.batch_size == [B]``) the episodes run B at a time: each round resets every hand, steps
@@ -49,6 +54,14 @@ def evaluate_policy(env, policy, episodes: int, task: str) -> dict:
     """
     if episodes < 1:
         raise ValueError(f"episodes={episodes} must be >= 1")
+    if policy is None:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(random_seed)
+            return _evaluate(env, None, episodes, task)
+    return _evaluate(env, policy, episodes, task)
+
+
+def _evaluate(env, policy, episodes: int, task: str) -> dict:
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         limit = _episode_limit(env)
         if env.batch_size and limit is not None:
@@ -110,9 +123,10 @@ def _batched_episodes(env, policy, episodes: int, limit: int):
         left -= n_hands
 
 
-def trained_vs_random(env, policy, episodes: int, task: str) -> dict:
+def trained_vs_random(env, policy, episodes: int, task: str, *, random_seed: int = 0) -> dict:
     """The Table 4.4 pair: ``policy`` (deterministic) and a uniform random policy, on the same env."""
-    return {"trained": evaluate_policy(env, policy, episodes, task), "random": evaluate_policy(env, None, episodes, task)}
+    return {"trained": evaluate_policy(env, policy, episodes, task),
+            "random": evaluate_policy(env, None, episodes, task, random_seed=random_seed)}
 
 
 def format_table(task: str, results: dict) -> str:
