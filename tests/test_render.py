@@ -81,3 +81,39 @@ def test_render_a_zoo_policy(tmp_path, renderer):
                           "width=160", "height=120", f"out={tmp_path}"], cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert (tmp_path / "lift_cube.gif").read_bytes()[:6] == b"GIF89a"
+
+
+def test_tile_puts_clips_side_by_side_and_holds_the_shorter_ones_last_frame():
+    """No OpenGL needed: frames are arrays. Two clips of 3 and 1 frames give 3 frames twice as wide;
+    the short clip's panel holds its last frame; a label darkens its panel's top-left corner only."""
+    from torchhand.render import tile
+
+    a = [np.full((40, 30, 3), v, dtype=np.uint8) for v in (10, 20, 30)]
+    b = [np.full((40, 30, 3), 200, dtype=np.uint8)]
+    out = tile([a, b])
+    assert len(out) == 3 and out[0].shape == (40, 60, 3)
+    assert (out[2][:, :30] == 30).all() and (out[2][:, 30:] == 200).all()
+    labelled = tile([a, b], ["lift", "explore"])
+    corner = labelled[0][:5, 30:34]
+    assert (corner == 0).all() and (labelled[0][25:, 30:] == 200).all()  # black box behind the text, rest untouched
+    assert (labelled[0][:16, 3:30] > 128).any()  # light text in the first panel's box
+    with pytest.raises(ValueError, match="different frame sizes"):
+        tile([a, [np.zeros((10, 30, 3), dtype=np.uint8)]])
+    with pytest.raises(ValueError, match="2 labels for 1 panels"):
+        tile([a], ["x", "y"])
+
+
+def test_render_several_zoo_policies_side_by_side(tmp_path, renderer):
+    """The README's GIF command at a tiny size: one labelled panel per checkpoint, ``name`` and
+    ``mp4=false`` honoured."""
+    from PIL import Image
+
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    out = subprocess.run([sys.executable, "-m", "recipes.render", "checkpoint=[zoo:lift-cube,zoo:explore-cube]", "episodes=1",
+                          "max_steps=4", "width=160", "height=120", "gif_stride=1", f"out={tmp_path}", "name=pair", "mp4=false"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert [p.name for p in tmp_path.iterdir()] == ["pair.gif"]
+    gif = Image.open(tmp_path / "pair.gif")
+    assert gif.size == (320, 120) and gif.n_frames == 5
+    assert "1 episodes x 2 policies" in out.stdout

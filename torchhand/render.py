@@ -119,28 +119,81 @@ def write_video(frames: list[np.ndarray], path: str | Path, *, fps: int = 25) ->
     return path
 
 
+def tile(panels: list[list[np.ndarray]], labels: list[str] | None = None) -> list[np.ndarray]:
+    """Side-by-side frames of several clips (``panels``: one list of equal-size frames each), as long
+    as the longest: a clip that ended holds its last frame. ``labels`` are written in each panel's
+    top-left corner (Pillow's default font)."""
+    if not panels or any(not p for p in panels):
+        raise ValueError("tile needs at least one panel, each with at least one frame")
+    if len({p[0].shape for p in panels}) != 1:
+        raise ValueError(f"panels of different frame sizes: {[p[0].shape for p in panels]}; render them at one width and height")
+    if labels is not None and len(labels) != len(panels):
+        raise ValueError(f"{len(labels)} labels for {len(panels)} panels")
+    if labels is not None:
+        panels = [[_label(f, text) for f in p] for p, text in zip(panels, labels)]
+    n = max(len(p) for p in panels)
+    return [np.concatenate([p[min(i, len(p) - 1)] for p in panels], axis=1) for i in range(n)]
+
+
+def _label(frame: np.ndarray, text: str) -> np.ndarray:
+    from PIL import Image, ImageDraw
+
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    left, top, right, bottom = draw.textbbox((4, 3), text)
+    draw.rectangle((0, 0, right + 4, bottom + 3), fill=(0, 0, 0))
+    draw.text((4, 3), text, fill=(255, 255, 255))
+    return np.asarray(image)
+
+
+def _checkpoints(cfg) -> list:
+    """``checkpoint``: one path or ``zoo:<name>``, or a list of them (rendered side by side)."""
+    from omegaconf import ListConfig
+
+    if isinstance(cfg.checkpoint, (list, tuple, ListConfig)):
+        if not cfg.checkpoint:
+            raise ValueError("checkpoint=[] names no checkpoint: give one (checkpoint=PATH) or several (checkpoint=[A,B])")
+        return list(cfg.checkpoint)
+    return [cfg.checkpoint] if cfg.checkpoint else []
+
+
 def render_from_cfg(cfg) -> list[Path]:
-    """``recipes.render``: episodes of a checkpoint's policy (or a random one) as MP4 and GIF."""
+    """``recipes.render``: episodes of a checkpoint's policy (or a random one) as MP4 and GIF.
+
+    ``checkpoint=[A,B,C]`` renders each policy's episodes and writes them side by side, one panel
+    per checkpoint labelled with its task and object (``out`` default ``./videos``), e.g. the
+    README's GIF of three zoo policies.
+    """
     from torchhand.envs.make import make_env
     from torchhand.training.checkpoint import run_dir_of
     from torchhand.training.policy import load_policy
 
     if cfg.episodes < 1:
         raise ValueError(f"episodes={cfg.episodes} must be >= 1")
-    if cfg.checkpoint:
-        env, policy, payload = load_policy(cfg.checkpoint, object=cfg.object, seed=cfg.seed, batched=False)
-        name = f"{payload['meta']['task']}_{cfg.object or payload['meta']['object']}"
-        out_dir = Path(cfg.out) if cfg.out else run_dir_of(cfg.checkpoint) / "videos"
+    checkpoints = _checkpoints(cfg)
+    panels, names = [], []
+    for checkpoint in checkpoints or [None]:
+        if checkpoint:
+            env, policy, payload = load_policy(checkpoint, object=cfg.object, seed=cfg.seed, batched=False)
+            names.append(f"{payload['meta']['task']}_{cfg.object or payload['meta']['object']}")
+        else:
+            env, policy = make_env(cfg.task, cfg.object or "cube", seed=cfg.seed), None
+            names.append(f"{cfg.task}_{cfg.object or 'cube'}_random")
+        renderer = HandRenderer(env, width=cfg.width, height=cfg.height, camera=cfg.camera)
+        panels.append(renderer.episodes(policy, cfg.episodes, max_steps=cfg.max_steps))
+        renderer.close()
+    if len(panels) == 1:
+        frames, name = panels[0], names[0]
+        default_dir = run_dir_of(checkpoints[0]) / "videos" if checkpoints else Path("videos")
     else:
-        env, policy = make_env(cfg.task, cfg.object or "cube", seed=cfg.seed), None
-        name = f"{cfg.task}_{cfg.object or 'cube'}_random"
-        out_dir = Path(cfg.out) if cfg.out else Path("videos")
-    renderer = HandRenderer(env, width=cfg.width, height=cfg.height, camera=cfg.camera)
-    frames = renderer.episodes(policy, cfg.episodes, max_steps=cfg.max_steps)
-    renderer.close()
-    written = [write_video(frames, out_dir / f"{name}.mp4", fps=cfg.fps)]
+        frames, name, default_dir = tile(panels, [n.replace("_", " ") for n in names]), "+".join(names), Path("videos")
+    name = cfg.get("name") or name
+    out_dir = Path(cfg.out) if cfg.out else default_dir
+    if not cfg.get("mp4", True) and not cfg.gif:
+        raise ValueError("mp4=false and gif=false write nothing: keep one of them")
+    written = [write_video(frames, out_dir / f"{name}.mp4", fps=cfg.fps)] if cfg.get("mp4", True) else []
     if cfg.gif:
         written.append(write_video(frames[:: cfg.gif_stride], out_dir / f"{name}.gif", fps=max(1, cfg.fps // cfg.gif_stride)))
     for p in written:
-        print(f"written {p} ({len(frames)} frames, {cfg.episodes} episodes)")
+        print(f"written {p} ({len(frames)} frames, {cfg.episodes} episodes{f' x {len(panels)} policies' if len(panels) > 1 else ''})")
     return written
