@@ -122,6 +122,12 @@ def test_continuing_a_finished_or_interrupted_experiment(tmp_path):
     assert proc.poll() is None, proc.stderr.read()[-2000:]
     os.kill(proc.pid, signal.SIGKILL)  # during the second run
     proc.wait()
+    # each job records its overrides as recipes.train's Hydra does: its own resume command stands alone
+    from torchhand.training.train import Run, resume_command
+
+    command = resume_command(None, Run(root / "explore" / "seed0"))
+    assert "task=explore" in command and "seed=0" in command and "total_frames=" in command
+    assert f"hydra.run.dir={root / 'explore' / 'seed0'}" in command and " run_dir=" not in command
     stamp = first.stat().st_mtime_ns
     experiment(tmp_path, "experiment=exp2_cube", "only=[explore,lift]")
     assert first.stat().st_mtime_ns == stamp  # the finished run was not redone

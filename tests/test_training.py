@@ -53,6 +53,26 @@ def test_ppo_smoke_logs_checkpoints_and_evaluates(ppo_run):
     assert "share of steps off the palm" in stdout and "frames/s" in stdout
 
 
+def test_eval_json_and_checkpoint_record_what_reproduces_the_run(ppo_run):
+    """Versions, the update thread count (every core without ``torch_threads``), the commit and the
+    CPU are in eval.json and in the checkpoint's meta: what decides whether a rerun is bit-identical."""
+    import platform
+
+    import torchrl
+
+    run_dir, _ = ppo_run
+    for recorded in (json.loads((run_dir / "eval.json").read_text())["provenance"],
+                     load_checkpoint(run_dir / "checkpoints" / "last.pt")["meta"]["provenance"]):
+        assert recorded["versions"]["torch"] == torch.__version__ and recorded["versions"]["torchrl"] == torchrl.__version__
+        assert recorded["torch_threads"] == os.cpu_count() and recorded["python"] == platform.python_version()
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+        assert recorded["commit"] == (head or None)
+        model = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                      if ln.startswith("model name")), None) if Path("/proc/cpuinfo").is_file() else None
+        assert recorded["cpu"] == (model or platform.processor() or None)
+        assert recorded["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+
+
 def test_sac_warm_up_ends_at_init_random_frames_even_with_a_smaller_buffer():
     """The thesis's replay buffer (10,000) is smaller than the reference warm-up (25,600 frames):
     SAC must still start its updates when the warm-up frames have been collected."""

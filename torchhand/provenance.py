@@ -1,8 +1,10 @@
-"""What a result was computed with: versions, thread count, commit. Written into every eval.json.
+"""What a result was computed with: versions, thread count, commit, CPU. Written into every eval.json.
 
 A rerun of the same command and seed reproduces a run bit for bit only with the same torch thread
-count (reductions are split differently across threads) and the same library versions; with
-anything else it reproduces only statistically. Recording them is what lets a reader tell which.
+count (reductions are split differently across threads), the same library versions, the same
+commit and the same kind of CPU (torch picks its kernels by the CPU's vector instructions, and
+MKL/oneDNN by its vendor: an AMD and an Intel core round differently); with anything else it
+reproduces only statistically. Recording them is what lets a reader tell which.
 """
 
 from __future__ import annotations
@@ -43,6 +45,25 @@ def git_commit(path: str | Path | None = None) -> dict:
         return {"commit": None, "dirty": None}
 
 
+@functools.cache
+def cpu() -> dict:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux, else ``platform.processor()``) and the
+    vector instruction set torch's kernels use here (``torch.backends.cpu.get_cpu_capability``)."""
+    model = platform.processor() or None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        capability = torch.backends.cpu.get_cpu_capability()
+    except (AttributeError, RuntimeError):
+        capability = None
+    return {"cpu": model, "cpu_capability": capability}
+
+
 def provenance(torch_threads: int | None = None) -> dict:
     """Versions, threads and commit of this process, as plain JSON values. ``torch_threads``: the
     thread count that decides the numbers (training's update threads), default torch's current one.
@@ -57,5 +78,6 @@ def provenance(torch_threads: int | None = None) -> dict:
         "python": platform.python_version(),
         "torch_threads": torch.get_num_threads() if torch_threads is None else int(torch_threads),
         "cpu_count": os.cpu_count(),
+        **cpu(),
         **git_commit(),
     }

@@ -213,8 +213,21 @@ def run_job(job: Job) -> None:
         overrides.append(f"init_from={job.init_from}")
     with _hydra(CONF_DIR):
         cfg = compose("config", overrides=overrides)
+    _record_overrides(job.dir, overrides)
     print(f"\n##### {job.dir}  ({job.frames} frames)", flush=True)
     train(cfg)
+
+
+def _record_overrides(run_dir: Path, overrides: list[str]) -> None:
+    """Where ``recipes.train`` has Hydra's record of its overrides (``.hydra/overrides.yaml``), a job
+    gets the same: an interrupted job prints a resume command that needs no experiment around it
+    (``train.resume_command`` reads it)."""
+    from torchhand.atomic import write_text_atomic
+
+    kept = [o for o in overrides if not o.startswith("resume=")]  # init_from stays: a job killed before its first checkpoint restarts from it
+    record = Path(run_dir) / ".hydra" / "overrides.yaml"
+    record.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(record, OmegaConf.to_yaml(OmegaConf.create(kept)))
 
 
 def evaluate_jobs(cfg: DictConfig, jobs: list[Job]) -> None:

@@ -306,7 +306,7 @@ def resume_command(cfg, run) -> str:
     (Hydra's record of them in ``<run_dir>/.hydra/overrides.yaml``), ``resume=true`` and its directory."""
     record = run.dir / ".hydra" / "overrides.yaml"
     overrides = [str(o) for o in OmegaConf.load(record)] if record.is_file() else []
-    kept = [o for o in overrides if not o.startswith(("resume=", "hydra.run.dir=", "checkpoint="))]
+    kept = [o for o in overrides if not o.startswith(("resume=", "hydra.run.dir=", "run_dir=", "checkpoint="))]
     # the command this run was started with: the installed one, or the recipe in a clone
     prog = "torchhand-train" if Path(sys.argv[0]).name == "torchhand-train" else "python -m recipes.train"
     return " ".join([prog, *kept, "resume=true", f"hydra.run.dir={run.dir}"])

@@ -16,9 +16,12 @@ plan:
     lift: [task=lift]
     # not in the thesis: the tuned recipe (conf/algo/ppo_tuned.yaml and the settings its study chose)
     lift_tuned: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
+    # the same recipe with the thesis's learning-rate schedule (linear to 0 over the run): the study
+    # chose a constant rate at 80k frames per trial, where annealing costs most; at 700k it may settle
+    lift_tuned_anneal: [task=lift, algo=ppo_tuned, algo.anneal_lr=true, synergy=full20, env.num_envs=64, env.obs_norm=false]
     # the same recipe on explore, unchanged (the lift study's winner; is one set enough for both?)
     explore_tuned: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
     # the shaped rotate task with the same recipe (the zoo's rotate-cube)
     rotate_z_tuned: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-  compare: [[lift_tuned, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
+  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []
