@@ -211,3 +211,65 @@ def test_every_planned_job_of_every_experiment_is_valid(name, tmp_path):
         return
     jobs = plan_jobs(cfg, [f"experiment={name}"])
     assert jobs and all(j.seed == 0 for j in jobs)
+
+
+def test_frames_to_reach_a_level_on_hand_made_curves(tmp_path):
+    """Sample efficiency from event files written by hand: the trailing mean of 2 points first at
+    the level (equal counts) at the frame worked out below; a seed that never gets there is '> N'."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from torchhand.experiments.efficiency import efficiency_table, frames_to_reach
+    from torchhand.experiments.runner import Job
+
+    # trailing means of 2: 0.05, 0.15, 0.25, 0.35 -> 0.3 first reached at the 4th point
+    assert frames_to_reach([100, 200, 300, 400], [0.0, 0.3, 0.2, 0.5], 0.35, window=2) == 400.0
+    assert frames_to_reach([100, 200, 300, 400], [0.0, 0.3, 0.2, 0.5], 0.25, window=2) == 300.0  # 0.25 >= 0.25
+    assert frames_to_reach([100, 200], [0.6, 0.0], 0.5, window=3) == 100.0  # the first point alone
+    assert frames_to_reach([100, 200], [0.6, 0.0], 0.7) is None
+    with pytest.raises(ValueError, match="one length"):
+        frames_to_reach([1, 2], [0.1], 0.5)
+    with pytest.raises(ValueError, match="window=0"):
+        frames_to_reach([1], [0.1], 0.5, window=0)
+
+    curves = {("fast", 0): [0.1, 0.3, 0.5, 0.5], ("fast", 1): [0.5, 0.5, 0.5, 0.5],
+              ("slow", 0): [0.0, 0.0, 0.1, 0.1], ("slow", 1): [0.0, 0.2, 0.4, 0.6]}
+    jobs = []
+    for (run, seed), values in curves.items():
+        run_dir = tmp_path / run / f"seed{seed}"
+        writer = SummaryWriter(str(run_dir))
+        for i, v in enumerate(values):
+            writer.add_scalar("train/off_palm", v, (i + 1) * 1000)
+        writer.close()
+        jobs.append(Job(run=run, seed=seed, dir=run_dir, overrides=["task=lift"], frames=4000, object="cube"))
+    text, rows = efficiency_table(jobs, {"lift": 0.4}, {"fast": "lift", "slow": "lift"}, window=2)
+    by_run = {r["run"]: r for r in rows}
+    # fast: seed 0 means 0.1, 0.2, 0.4 -> 3000; seed 1 at once -> 1000; median 2000
+    assert by_run["fast"]["frames"] == [3000.0, 1000.0] and by_run["fast"]["median"] == 2000.0
+    # slow: seed 0 never (means up to 0.1); seed 1 means 0, 0.1, 0.3, 0.5 -> 4000; median unknown
+    assert by_run["slow"]["frames"] == [None, 4000.0] and by_run["slow"]["median"] is None
+    assert "0: > 4,000, 1: 4,000" in text and "| > 4,000 |" in text and "0: 3,000, 1: 1,000" in text
+    # the curves behind the table, drawn when the experiment's config asks for the table
+    from omegaconf import OmegaConf
+
+    from torchhand.experiments.plots import plot_experiment
+
+    OmegaConf.save(OmegaConf.create({"plan": {"name": "x", "efficiency": {"lift": 0.4}}}), tmp_path / "config.yaml")
+    written = plot_experiment(tmp_path)
+    assert tmp_path / "plots" / "efficiency_lift.png" in written
+    OmegaConf.save(OmegaConf.create({"plan": {"name": "x"}}), tmp_path / "config.yaml")
+    (tmp_path / "plots" / "efficiency_lift.png").unlink()
+    with pytest.raises(FileNotFoundError, match="no TensorBoard logs"):  # no levels: no efficiency plot, and no reward curves here
+        plot_experiment(tmp_path)
+    # and the report's section, from the same jobs
+    from torchhand.experiments.report import write_report
+
+    stats = {"mean": 0.5, "std": 0.1, "max": 0.9, "min": 0.1}
+    for job in jobs:
+        entry = {p: {q: stats for q in ("metric", "episode_reward", "episode_length")} for p in ("trained", "random")}
+        (job.dir / "eval.json").write_text(json.dumps({"task": "lift", "frames": 4000, "results": {"cube": entry}}))
+    cfg = OmegaConf.create({"budget": "smoke", "plan": {"name": "x", "kind": "runs", "efficiency": {"lift": 0.4}}})
+    write_report(cfg, jobs, tmp_path)
+    report = (tmp_path / "report.md").read_text()
+    # the report's trailing mean is of 10 batches: fast's seed 0 (means 0.1, 0.2, 0.3, 0.35) never gets there
+    assert "## Sample efficiency" in report and "| fast | 0.4 | 0: > 4,000, 1: 1,000 | > 4,000 |" in report
+    assert json.loads((tmp_path / "seeds.json").read_text())["efficiency"][0]["frames"] == [None, 1000.0]

@@ -234,6 +234,64 @@ def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path
     return written
 
 
+def plot_efficiency(root: str | Path, levels: dict, out_dir: str | Path | None = None) -> list[Path]:
+    """Sample-efficiency curves: per task of ``levels`` one PNG with every group's training metric
+    (trailing mean of :data:`efficiency.WINDOW` batches, mean ± std over seeds) and the level as a
+    dashed line; where a curve crosses it is the report's "frames to reach it"."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from torchhand.experiments.efficiency import WINDOW
+    from torchhand.tasks import TASKS
+
+    root = Path(root)
+    out_dir = Path(out_dir) if out_dir else root / "plots"
+    written = []
+    for task, level in levels.items():
+        tag = f"train/{TASKS[task].metric_key}"
+        fig, ax = plt.subplots(figsize=(7, 3.8))
+        drawn = 0
+        for name, runs in sorted(_groups(root).items()):
+            curves = [c for c in (read_scalars(r, tag) for r in runs) if c is not None and len(c[0]) > 1]
+            if not curves:
+                continue
+            smooth = [(x, np.convolve(y, np.ones(WINDOW) / WINDOW, mode="full")[: len(y)] * WINDOW
+                       / np.minimum(np.arange(1, len(y) + 1), WINDOW)) for x, y in curves]
+            grid, mean, std = _mean_band(smooth)
+            line, = ax.plot(grid, mean, lw=1.5, label=f"{name} ({len(curves)} seed(s))")
+            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.15, lw=0)
+            drawn += 1
+        if not drawn:
+            plt.close(fig)
+            continue
+        ax.axhline(float(level), color="#c44e52", ls="--", lw=1, label=f"level {float(level):g}")
+        ax.set_xlabel("frames")
+        ax.set_ylabel(f"{tag} (trailing mean of {WINDOW})")
+        ax.set_title(f"{task}: sample efficiency", fontsize=10)
+        ax.legend(loc="best", fontsize=7)
+        fig.tight_layout()
+        out_dir.mkdir(parents=True, exist_ok=True)
+        path = out_dir / f"efficiency_{task}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def _efficiency_levels(root: Path) -> dict | None:
+    """``plan.efficiency`` of the experiment whose directory ``root`` is (its ``config.yaml``)."""
+    from omegaconf import OmegaConf
+
+    config = root / "config.yaml"
+    if not config.is_file():
+        return None
+    plan = OmegaConf.load(config).get("plan") or {}
+    levels = plan.get("efficiency") if hasattr(plan, "get") else None
+    return dict(levels) if levels else None
+
+
 def plot_experiment(root: str | Path, out_dir: str | Path | None = None) -> list[Path]:
     """Every plot that fits what is under ``root`` (a run, a sweep or an experiment directory)."""
     root = Path(root)
@@ -242,6 +300,9 @@ def plot_experiment(root: str | Path, out_dir: str | Path | None = None) -> list
     written = plot_fm_losses(root, out_dir)
     if not written:
         written = plot_rewards(root, out_dir) + plot_seeds(root, out_dir)
+        levels = _efficiency_levels(root)
+        if levels:
+            written += plot_efficiency(root, levels, out_dir)
     if not written:
         raise FileNotFoundError(f"no TensorBoard logs under {root} (logger=tensorboard writes them into each run directory)")
     for p in written:

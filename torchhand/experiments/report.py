@@ -184,6 +184,12 @@ def comparison(agg: list[dict], other: list[dict], names: tuple[str, str]) -> st
     return "\n\n".join(parts)
 
 
+def _task_of(job) -> str | None:
+    """The task a job trains (its last ``task=`` override; the config's default is lift)."""
+    named = [o.split("=", 1)[1] for o in job.overrides if o.startswith("task=")]
+    return named[-1] if named else None
+
+
 def write_report(cfg: DictConfig, jobs, root: str | Path) -> list[dict]:
     """``report.md`` and ``report.csv`` in ``root`` (atomic), from the jobs' evaluations."""
     root = Path(root)
@@ -204,6 +210,15 @@ def write_report(cfg: DictConfig, jobs, root: str | Path) -> list[dict]:
     over_seeds, seed_data = seed_table(agg, compare)
     text += ("\n## Over seeds\n\nthe key metric of each seed (its mean over the evaluation episodes), the "
              "interquartile mean over seeds with a 95 % percentile-bootstrap CI (scipy.stats)\n\n" + over_seeds + "\n")
+    levels = cfg.plan.get("efficiency")
+    if levels:
+        from torchhand.experiments.efficiency import WINDOW, efficiency_table
+
+        tasks = {job.run: _task_of(job) for job in jobs}
+        table, seed_data["efficiency"] = efficiency_table(jobs, dict(levels), tasks)
+        if table:
+            text += (f"\n## Sample efficiency\n\nframes until the training curve (`train/<metric>`, the stochastic "
+                     f"policy, trailing mean of {WINDOW} batches) first reaches the level\n\n" + table + "\n")
     write_json_atomic(root / "seeds.json", {"experiment": cfg.plan.name, "budget": cfg.budget, **seed_data})
     other = cfg.plan.get("compare_with")
     if other:

@@ -15,6 +15,9 @@ plan:
   kind: runs
   description: "State vs the forward model's code (frozen, finetune, auxiliary, self_predictive) on explore and lift, every object, the tuned recipe."
   objects: [cube, egg, pen]
+  # sample efficiency (report.md, plots/efficiency_<task>.png): frames until the training curve's
+  # trailing mean first reaches these levels, about half of what the state baseline ends at
+  efficiency: {lift: 0.2, explore: 7.0}
   runs:
     explore_state: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
     explore_frozen: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=frozen]
