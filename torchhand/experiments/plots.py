@@ -23,6 +23,17 @@ OBJECT_COLOURS = {"cube": "#4c72b0", "egg": "#dd8452", "pen": "#55a868"}
 THESIS_CUBE = {"explore": 8.61, "rotate": 0.23, "lift": 0.64, "stabilize": 59.0}
 
 
+def _save(fig, path: Path) -> Path:
+    """Lay out, write (the folder made) and close a figure."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def read_scalars(run_dir: Path, tag: str) -> tuple[np.ndarray, np.ndarray] | None:
     """(steps, values) of ``tag`` from the event files directly in ``run_dir``; None if absent."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -124,11 +135,7 @@ def plot_rewards(root: str | Path, out_dir: str | Path | None = None) -> list[Pa
         ax.set_ylabel(tag.split("/")[-1].replace("_", " "))
         ax.set_title(name, fontsize=10, pad=16 if series[0][2] else 6)  # clear of the period labels
         ax.legend(loc="lower right", fontsize=8)
-        fig.tight_layout()
-        out_dir.mkdir(parents=True, exist_ok=True)
-        path = out_dir / (name.replace("/", "__") + ".png")
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        path = _save(fig, out_dir / (name.replace("/", "__") + ".png"))
         written.append(path)
         evals = [c for c in (read_scalars(r, EVAL_TAG) for r in runs) if c is not None and len(c[0]) > 1]
         if evals:  # the intermediate evaluations (eval_every): the number the tables report
@@ -148,11 +155,7 @@ def _plot_eval(plt, name: str, curves, out_dir: Path) -> Path:
     ax.set_ylabel("key metric (deterministic policy)")
     ax.set_title(f"{name}: intermediate evaluations", fontsize=10)
     ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
-    path = out_dir / (name.replace("/", "__") + "__eval_metric.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out_dir / (name.replace("/", "__") + "__eval_metric.png"))
 
 
 def plot_fm_losses(root: str | Path, out_dir: str | Path | None = None) -> list[Path]:
@@ -179,12 +182,8 @@ def plot_fm_losses(root: str | Path, out_dir: str | Path | None = None) -> list[
     ax.set_yscale("log")
     ax.legend(fontsize=7, ncol=2)
     ax.set_title(f"forward-model loss: {root.name}", fontsize=10)
-    fig.tight_layout()
     out_dir = Path(out_dir) if out_dir else root / "plots"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / "fm_loss.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    path = _save(fig, out_dir / "fm_loss.png")
     return [path]
 
 
@@ -225,12 +224,7 @@ def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path
         ax.set_xticks(range(len(rows)), [f"{r['run']}\n{r['object']} {r['policy']}" for r in rows], fontsize=7)
         ax.set_ylabel(f"{task}: key metric")
         ax.set_title(f"{data['experiment']} ({data['budget']}): per seed, IQM and 95 % CI", fontsize=9)
-        fig.tight_layout()
-        out_dir.mkdir(parents=True, exist_ok=True)
-        file = out_dir / f"seeds_{task}.png"
-        fig.savefig(file, dpi=110)
-        plt.close(fig)
-        written.append(file)
+        written.append(_save(fig, out_dir / f"seeds_{task}.png"))
     return written
 
 
@@ -271,12 +265,7 @@ def plot_efficiency(root: str | Path, levels: dict, out_dir: str | Path | None =
         ax.set_ylabel(f"{tag} (trailing mean of {WINDOW})")
         ax.set_title(f"{task}: sample efficiency", fontsize=10)
         ax.legend(loc="best", fontsize=7)
-        fig.tight_layout()
-        out_dir.mkdir(parents=True, exist_ok=True)
-        path = out_dir / f"efficiency_{task}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, out_dir / f"efficiency_{task}.png"))
     return written
 
 

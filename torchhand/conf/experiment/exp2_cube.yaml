@@ -19,9 +19,13 @@ plan:
     # the same recipe with the thesis's learning-rate schedule (linear to 0 over the run): the study
     # chose a constant rate at 80k frames per trial, where annealing costs most; at 700k it may settle
     lift_tuned_anneal: [task=lift, algo=ppo_tuned, algo.anneal_lr=true, synergy=full20, env.num_envs=64, env.obs_norm=false]
+    # the tuned recipe with a drop weight that outweighs a whole episode on the palm (-250, as
+    # lift_drop.yaml on the egg): with all 20 actuators a policy can lift the cube and throw it,
+    # which eq. 3.5's -10 pays better than holding it (lift_tuned_anneal seed 0 did: 13-step episodes)
+    lift_tuned_drop: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, task.options.weights.drop=-250.0]
     # the same recipe on explore, unchanged (the lift study's winner; is one set enough for both?)
     explore_tuned: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
     # the shaped rotate task with the same recipe (the zoo's rotate-cube)
     rotate_z_tuned: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
+  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []
