@@ -399,3 +399,24 @@ def test_the_full_synergy_sets_name_their_inputs_and_refuse_a_cut():
         make_synergy(name, num_synergies=k)  # its own size is fine
         with pytest.raises(ValueError, match=f"num_synergies=5 out of range: '{name}' has exactly {k} inputs"):
             make_synergy(name, num_synergies=5)
+
+
+def test_adhoc_synergy_targets_stay_in_range_and_use_all_of_it():
+    """Each ad hoc input spans exactly the part of its group's range every coupled actuator can
+    follow (``_adhoc``'s docstring): at inputs of -1 and +1 every actuator target (action units,
+    [-1, 1]) stays in range, and at each end at least one member of the group reaches its bound.
+    Checked on the little finger (LFJ4 at 0.5) and thumb (THJ0 at 0.7) couplings too, where a
+    bound divided by the coupling differs from one multiplied by it."""
+    from torchhand.synergies import ADHOC_GROUPS, make_synergy
+
+    syn = make_synergy("adhoc")
+    k = syn.matrix.shape[1]
+    assert k == len(ADHOC_GROUPS)
+    for i in range(k):
+        members = syn.matrix[:, i].abs() > 0
+        for end in (-1.0, 1.0):
+            s = torch.zeros(k)
+            s[i] = end
+            target = (syn.matrix @ s + syn.offset)[members]
+            assert (target.abs() <= 1 + 1e-5).all(), (i, end, target)
+            assert (target.abs() >= 1 - 1e-5).any(), (i, end, target)  # the range is used to its bound
