@@ -22,6 +22,17 @@ from torchhand.training.summarize import markdown_table
 WINDOW = 10
 
 
+def trailing_mean(values, window: int = WINDOW) -> np.ndarray:
+    """The mean of the last ``window`` values at each point (fewer at the start: those there are)."""
+    if window < 1:
+        raise ValueError(f"window={window} must be >= 1")
+    values = np.asarray(values, dtype=np.float64)
+    sums = np.cumsum(np.r_[0.0, values])
+    ends = np.arange(1, values.size + 1)
+    starts = np.maximum(0, ends - window)
+    return (sums[ends] - sums[starts]) / (ends - starts)
+
+
 def frames_to_reach(frames, values, level: float, window: int = WINDOW) -> float | None:
     """The first frame count at which the trailing mean of the last ``window`` values is at least
     ``level`` (fewer points at the start: the mean of those there are); ``None`` if it never is.
@@ -32,18 +43,10 @@ def frames_to_reach(frames, values, level: float, window: int = WINDOW) -> float
         >>> frames_to_reach([1, 2, 3], [0.0, 0.1, 0.2], 0.5) is None
         True
     """
-    if window < 1:
-        raise ValueError(f"window={window} must be >= 1")
     frames, values = np.asarray(frames, dtype=np.float64), np.asarray(values, dtype=np.float64)
     if frames.shape != values.shape or frames.ndim != 1:
         raise ValueError(f"frames and values must be 1-D and of one length, got {frames.shape} and {values.shape}")
-    if frames.size == 0:
-        return None
-    sums = np.cumsum(np.r_[0.0, values])
-    ends = np.arange(1, values.size + 1)
-    starts = np.maximum(0, ends - window)
-    means = (sums[ends] - sums[starts]) / (ends - starts)
-    hit = np.flatnonzero(means >= level)
+    hit = np.flatnonzero(trailing_mean(values, window) >= level)
     return float(frames[hit[0]]) if hit.size else None
 
 
@@ -75,10 +78,8 @@ def efficiency_table(jobs, levels: dict, tasks: dict[str, str], window: int = WI
         budget = max(j.frames for j in members)
         # unreached seeds rank above every reached one: the median of that ordering
         ranked = sorted(reached, key=lambda f: (f is None, f or 0.0))
-        median = ranked[(len(ranked) - 1) // 2] if len(ranked) % 2 else None
-        if len(ranked) % 2 == 0:
-            a, b = ranked[len(ranked) // 2 - 1], ranked[len(ranked) // 2]
-            median = statistics.fmean([a, b]) if a is not None and b is not None else None
+        middle = ranked[(len(ranked) - 1) // 2: len(ranked) // 2 + 1]  # one value, or the middle two
+        median = statistics.fmean(middle) if None not in middle else None
         rows.append({"run": run, "task": task, "level": level, "seeds": [j.seed for j in members], "frames": reached,
                      "median": median, "budget": budget})
         cell = lambda f: f"{f:,.0f}" if f is not None else f"> {budget:,}"  # noqa: E731

@@ -237,7 +237,7 @@ def plot_efficiency(root: str | Path, levels: dict, out_dir: str | Path | None =
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from torchhand.experiments.efficiency import WINDOW
+    from torchhand.experiments.efficiency import WINDOW, trailing_mean
     from torchhand.tasks import TASKS
 
     root = Path(root)
@@ -251,8 +251,7 @@ def plot_efficiency(root: str | Path, levels: dict, out_dir: str | Path | None =
             curves = [c for c in (read_scalars(r, tag) for r in runs) if c is not None and len(c[0]) > 1]
             if not curves:
                 continue
-            smooth = [(x, np.convolve(y, np.ones(WINDOW) / WINDOW, mode="full")[: len(y)] * WINDOW
-                       / np.minimum(np.arange(1, len(y) + 1), WINDOW)) for x, y in curves]
+            smooth = [(x, trailing_mean(y)) for x, y in curves]
             grid, mean, std = _mean_band(smooth)
             line, = ax.plot(grid, mean, lw=1.5, label=f"{name} ({len(curves)} seed(s))")
             ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.15, lw=0)

@@ -184,12 +184,6 @@ def comparison(agg: list[dict], other: list[dict], names: tuple[str, str]) -> st
     return "\n\n".join(parts)
 
 
-def _task_of(job) -> str | None:
-    """The task a job trains (its last ``task=`` override; the config's default is lift)."""
-    named = [o.split("=", 1)[1] for o in job.overrides if o.startswith("task=")]
-    return named[-1] if named else None
-
-
 def write_report(cfg: DictConfig, jobs, root: str | Path) -> list[dict]:
     """``report.md`` and ``report.csv`` in ``root`` (atomic), from the jobs' evaluations."""
     root = Path(root)
@@ -214,7 +208,7 @@ def write_report(cfg: DictConfig, jobs, root: str | Path) -> list[dict]:
     if levels:
         from torchhand.experiments.efficiency import WINDOW, efficiency_table
 
-        tasks = {job.run: _task_of(job) for job in jobs}
+        tasks = {r["run"]: r["task"] for r in agg}  # what each run's eval.json says it trained
         table, seed_data["efficiency"] = efficiency_table(jobs, dict(levels), tasks)
         if table:
             text += (f"\n## Sample efficiency\n\nframes until the training curve (`train/<metric>`, the stochastic "

@@ -190,7 +190,6 @@ class PPOAgent:
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"optimizer": self.optimizer}
 
-
     def update(self, batch: TensorDictBase, progress: float, frames: int | None = None) -> dict[str, float]:
         with torch.no_grad():
             self.gae(batch)

@@ -26,11 +26,15 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
 
     A crash or kill at any moment leaves either the previous file or the new one, never half a file.
     """
+    return _save_atomic(path, {"version": CHECKPOINT_VERSION, **payload})
+
+
+def _save_atomic(path: str | Path, obj: dict) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
     with open(tmp, "wb") as f:
-        torch.save({"version": CHECKPOINT_VERSION, **payload}, f)
+        torch.save(obj, f)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
@@ -80,15 +84,7 @@ def save_replay(path: str | Path, frames: int, state: dict) -> Path:
     copy, overwritten) so the periodic ``frames_*.pt`` stay small; it is written before
     ``last.pt``, so a kill between the two leaves a buffer newer than ``last.pt``, which
     :func:`load_replay` then refuses."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        torch.save({"version": CHECKPOINT_VERSION, "frames": int(frames), "buffer": state}, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    return path
+    return _save_atomic(path, {"version": CHECKPOINT_VERSION, "frames": int(frames), "buffer": state})
 
 
 def load_replay(path: str | Path, frames: int) -> tuple[dict | None, str | None]:
