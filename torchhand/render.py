@@ -189,9 +189,10 @@ def render_from_cfg(cfg) -> list[Path]:
         frames, name, default_dir = tile(panels, [n.replace("_", " ") for n in names]), "+".join(names), Path("videos")
     name = cfg.get("name") or name
     out_dir = Path(cfg.out) if cfg.out else default_dir
-    if not cfg.get("mp4", True) and not cfg.gif:
+    mp4 = cfg.get("mp4", True)
+    if not mp4 and not cfg.gif:
         raise ValueError("mp4=false and gif=false write nothing: keep one of them")
-    written = [write_video(frames, out_dir / f"{name}.mp4", fps=cfg.fps)] if cfg.get("mp4", True) else []
+    written = [write_video(frames, out_dir / f"{name}.mp4", fps=cfg.fps)] if mp4 else []
     if cfg.gif:
         written.append(write_video(frames[:: cfg.gif_stride], out_dir / f"{name}.gif", fps=max(1, cfg.fps // cfg.gif_stride)))
     for p in written:
