@@ -82,6 +82,7 @@ def test_ppo_and_sac_train_equal_frames():
     assert frames == {"explore_ppo": 32768, "explore_sac": 32768, "stabilize_ppo": 12288, "stabilize_sac": 12288}
 
 
+@pytest.mark.slow  # ~2-4 min: three experiments, a dozen processes (the default run plans them, above)
 def test_curriculum_forward_model_and_comparison_chain(tmp_path):
     """exp3 (2 periods) -> exp4 (one grid point) -> exp5 (2 periods on exp4's model): smoke size."""
     short = ["plan.curriculum=[cube,egg]", "only=[explore]"]

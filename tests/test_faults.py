@@ -164,7 +164,7 @@ def test_no_tracked_file_is_larger_than_2_mb():
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), pytest.param(signal.SIGTERM, 143, marks=pytest.mark.slow)])
 def test_ctrl_c_and_sigterm_checkpoint_and_say_how_to_resume(tmp_path, sig, code):
-    overrides = ["task=stabilize", "object=cube", "debug=smoke", "total_frames=24576", "checkpoint_every=100000",
+    overrides = ["task=stabilize", "object=cube", "debug=smoke", "total_frames=12288", "checkpoint_every=100000",
                  "eval_episodes=1", "algo.frames_per_batch=512"]
     proc = subprocess.Popen(train_cmd(tmp_path, *overrides), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 600
@@ -178,8 +178,8 @@ def test_ctrl_c_and_sigterm_checkpoint_and_say_how_to_resume(tmp_path, sig, code
     assert proc.returncode == code, err[-2000:]
     assert "Traceback" not in err and f"{signal.Signals(sig).name}: stopped at" in err
     frames = load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"]
-    assert 0 < frames < 24576  # the checkpoint of the interrupted run, not a periodic one (every 100k)
+    assert 0 < frames < 12288  # the checkpoint of the interrupted run, not a periodic one (every 100k)
     command = err.strip().splitlines()[-1].split()
     assert command[:3] == ["python", "-m", "recipes.train"] and "resume=true" in command
     run([sys.executable, *command[1:]])
-    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 24576
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 12288

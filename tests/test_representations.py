@@ -22,6 +22,9 @@ from torchhand.training.schema import ConfigError, validate
 from torchhand.transforms import ForwardModelEncoding
 
 TRAINABLE = ["finetune", "auxiliary", "self_predictive"]
+# the default run keeps the mode with the most parts (encoder in the actor, decoder beside it,
+# the forward-model loss); the other two (three processes each, ~1 min) run with -m slow
+SLOW_BUT_AUXILIARY = [m if m == "auxiliary" else pytest.param(m, marks=pytest.mark.slow) for m in TRAINABLE]
 LAYOUT_KEYS = [k for k, _ in ForwardModelEncoding("default").layout]
 
 
@@ -251,7 +254,7 @@ def test_the_replay_buffer_keeps_what_both_losses_read(algo, mode):
     assert any(k.startswith(("fm_", "self_predictive")) for k in stats)  # the representation loss ran on the stored rows
 
 
-@pytest.mark.parametrize("mode", TRAINABLE)
+@pytest.mark.parametrize("mode", SLOW_BUT_AUXILIARY)
 def test_every_trainable_mode_checkpoints_resumes_and_evaluates(mode, tmp_path):
     from torchhand.training.policy import load_policy
 

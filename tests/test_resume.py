@@ -166,6 +166,7 @@ def test_sac_resume_refills_the_replay_buffer(sac_run, tmp_path):
     assert not torch.equal(rows[2048:3072]["state"], before["state"][:1024])  # new transitions, not a copy
 
 
+@pytest.mark.slow  # the refusal itself is test_load_replay_refuses_what_it_cannot_use (no process)
 def test_sac_resume_with_another_runs_buffer_warns_and_goes_on(sac_run, tmp_path):
     """A buffer that is not last.pt's (a kill between the two writes) is not loaded: the run says
     so and continues on an empty buffer."""

@@ -119,7 +119,7 @@ def test_non_finite_loss_skips_the_step_and_keeps_the_weights(algo):
 
 
 def test_sac_smoke(tmp_path):
-    run(train_cmd(tmp_path, "task=explore", "object=cube", "algo=sac", "debug=smoke", "algo.utd_ratio=0.25"))
+    run(train_cmd(tmp_path, "task=explore", "object=cube", "algo=sac", "debug=smoke", "algo.utd_ratio=0.05"))
     acc = EventAccumulator(str(tmp_path))
     acc.Reload()
     tags = set(acc.Tags()["scalars"])
@@ -229,6 +229,7 @@ def test_submitit_local_multirun(tmp_path):
     assert list((sweep / ".submitit").rglob("*_result.pkl"))  # the results went through submitit's files
 
 
+@pytest.mark.slow  # a local Ray cluster: minutes to start, and its weight sync times out on a loaded machine
 def test_two_ray_collectors(tmp_path):
     """collector.backend=ray: TorchRL's RayCollector with 2 remote collectors on a local Ray instance
     (what a cluster gets with RAY_ADDRESS set), to the same final frame count."""

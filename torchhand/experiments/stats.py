@@ -31,6 +31,17 @@ def iqm(values: Sequence[float]) -> float:
     return float(trim_mean(np.asarray(values, dtype=np.float64), 0.25))
 
 
+def _along_axis(statistic):
+    """``statistic`` over the last axis of a batch of resamples. The IQM is ``trim_mean``'s own axis
+    (one call for all 10,000 resamples); any other statistic falls back to a Python loop over them,
+    which costs ~100x more (seconds per CI)."""
+    if statistic is iqm:
+        from scipy.stats import trim_mean
+
+        return lambda s, axis=-1: trim_mean(s, 0.25, axis=axis)
+    return lambda s, axis=-1: np.apply_along_axis(statistic, axis, s)
+
+
 def bootstrap_ci(values: Sequence[float], statistic=iqm, *, confidence: float = CONFIDENCE, resamples: int = RESAMPLES,
                  seed: int = 0) -> tuple[float, float]:
     """Percentile bootstrap CI of ``statistic`` over ``values`` (NaN, NaN for fewer than 2 values)."""
@@ -41,8 +52,8 @@ def bootstrap_ci(values: Sequence[float], statistic=iqm, *, confidence: float = 
         return math.nan, math.nan
     if np.all(x == x[0]):
         return float(x[0]), float(x[0])
-    res = bootstrap((x,), lambda s, axis=-1: np.apply_along_axis(statistic, axis, s), confidence_level=confidence,
-                    n_resamples=resamples, method="percentile", random_state=np.random.default_rng(seed), vectorized=True)
+    res = bootstrap((x,), _along_axis(statistic), confidence_level=confidence, n_resamples=resamples,
+                    method="percentile", random_state=np.random.default_rng(seed), vectorized=True)
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
