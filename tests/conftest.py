@@ -37,3 +37,16 @@ def run(cmd, timeout=600):
     out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
     assert out.returncode == 0, out.stderr[-3000:]
     return out
+
+
+# The files with the longest trainings first: with -n (pytest-xdist, --dist loadfile) the files go
+# to the workers in collection order, so the long ones start at once and the many short ones fill
+# in around them instead of one long file running alone at the end (measured: test_learning's
+# SAC run was the last ~5 minutes of a 28-minute run on 2 workers).
+LONGEST_FIRST = ["test_learning.py", "test_training.py", "test_experiments.py", "test_faults.py", "test_resume.py",
+                 "test_representations.py"]
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the order within a file stays
