@@ -172,6 +172,10 @@ def test_seed_statistics_on_hand_made_results():
     lo, hi = bootstrap_ci([0.1, 0.5, 0.6, 0.9])
     assert 0.1 <= lo < 0.55 < hi <= 0.9  # inside the data's range, around the IQM
     assert all(v != v for v in bootstrap_ci([0.3]))  # NaN for one seed: no interval
+    # the vectorized IQM (trim_mean along the resamples) against the one-resample-at-a-time loop
+    # that any other statistic takes, on the same resamples
+    for x in ([0.1, 0.5, 0.6, 0.9], [3.0, 1.0, 2.0, 7.0, 5.0]):
+        assert bootstrap_ci(x, resamples=500) == pytest.approx(bootstrap_ci(x, lambda v: iqm(v), resamples=500), abs=1e-12)
     assert probability_of_improvement([0.7, 0.8], [0.5, 0.7]) == pytest.approx((1 + 0.5 + 1 + 1) / 4)
     assert probability_of_improvement([0.1], [0.9]) == 0.0
     s = seed_summary([0.2, 0.4, 0.6, 0.8])

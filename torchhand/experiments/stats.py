@@ -34,7 +34,7 @@ def iqm(values: Sequence[float]) -> float:
 def _along_axis(statistic):
     """``statistic`` over the last axis of a batch of resamples. The IQM is ``trim_mean``'s own axis
     (one call for all 10,000 resamples); any other statistic falls back to a Python loop over them,
-    which costs ~100x more (seconds per CI)."""
+    which costs ~1000x more (seconds per CI against ~10 ms)."""
     if statistic is iqm:
         from scipy.stats import trim_mean
 
