@@ -7,6 +7,11 @@ import pytest
 import torch
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# One torch thread per training the tests start (conf/config.yaml reads TORCHHAND_TORCH_THREADS):
+# with two pytest-xdist workers on two cores, a training of "every core" runs two threads beside
+# the other worker's, and oversubscribed OpenMP threads made the SAC updates of test_sac_smoke 3x
+# slower (41 s against 13 s, measured here with the cores busy). The subprocesses inherit it.
+os.environ.setdefault("TORCHHAND_TORCH_THREADS", "1")
 
 from torchhand.envs.constants import OBJECTS, TOUCH_MODES  # noqa: E402
 from torchhand.synergies import SYNERGIES  # noqa: E402

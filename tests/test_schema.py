@@ -108,3 +108,18 @@ def test_recipes_print_the_message_without_a_traceback(recipe, tmp_path):
     assert "Traceback" not in out.stderr
     assert "config error: 2 config values are not allowed:" in out.stderr
     assert "seed='abc': an integer >= 0" in out.stderr and "env.num_envs=0" in out.stderr
+
+
+def test_torch_threads_defaults_to_the_environment(monkeypatch):
+    """``torch_threads``' default is ``$TORCHHAND_TORCH_THREADS`` (the suite sets 1 for its workers),
+    null without it; an override wins; a bad value in the variable fails like a bad override."""
+    monkeypatch.setenv("TORCHHAND_TORCH_THREADS", "3")
+    assert make_cfg().torch_threads == 3 and make_cfg("torch_threads=2").torch_threads == 2
+    assert make_cfg("torch_threads=null").torch_threads is None
+    monkeypatch.delenv("TORCHHAND_TORCH_THREADS")
+    assert make_cfg().torch_threads is None
+    with initialize_config_dir(config_dir=str(ROOT / "conf" / "train_fm"), version_base="1.3"):
+        assert compose("train_fm").torch_threads is None
+    monkeypatch.setenv("TORCHHAND_TORCH_THREADS", "two")
+    with pytest.raises(ConfigError, match=r"torch_threads='two'.*TORCHHAND_TORCH_THREADS"):
+        validate(make_cfg())

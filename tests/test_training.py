@@ -31,7 +31,8 @@ def numbers(obj):
 @pytest.fixture(scope="module")
 def ppo_run(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("ppo")
-    out = run(train_cmd(run_dir, "task=lift", "object=egg", "algo=ppo", "debug=smoke"))
+    # torch_threads=null: every core, whatever TORCHHAND_TORCH_THREADS (conftest) says
+    out = run(train_cmd(run_dir, "task=lift", "object=egg", "algo=ppo", "debug=smoke", "torch_threads=null"))
     return run_dir, out.stdout
 
 

@@ -118,7 +118,7 @@ RULES: dict[str, Rule] = {
     "max_skipped_updates": _int("non-finite updates in a row before the run stops, 0 for never", 50, 0),
     "checkpoint_every": _int("frames between checkpoints", 50000, 1),
     "log_every": _int("collector batches between log writes", 1, 1),
-    "torch_threads": _int("threads for the updates; null for every core", 1, 1, nullable=True),
+    "torch_threads": _int("threads for the updates; null for every core (the default: $TORCHHAND_TORCH_THREADS, else null)", 1, 1, nullable=True),
     "resume": _bool("continue <run_dir>/checkpoints/last.pt"),
     "progress": _bool("show a progress bar"),
     "collect": _bool("record the run's transitions"),

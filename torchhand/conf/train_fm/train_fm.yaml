@@ -18,7 +18,8 @@ decoder_hidden: [128, 256]
 seed: 0
 progress: true
 tensorboard: true
-torch_threads: null      # null = every core; 1 per job in parallel sweeps
+torch_threads: ${oc.decode:${oc.env:TORCHHAND_TORCH_THREADS,null}}  # null = every core; 1 per job in parallel sweeps
+# (default: the environment's TORCHHAND_TORCH_THREADS, else null)
 out_dir: ${hydra:runtime.output_dir}
 
 hydra:
