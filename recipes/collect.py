@@ -6,10 +6,11 @@ Thin on purpose: ``torchhand.data.collect_from_cfg`` does the work (see conf/col
 import hydra
 from omegaconf import DictConfig
 
+from torchhand.conf import CONF_DIR
 from torchhand.data import collect_from_cfg
 
 
-@hydra.main(version_base="1.3", config_path="../conf/collection", config_name="collect")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR / "collection"), config_name="collect")
 def main(cfg: DictConfig) -> None:
     collect_from_cfg(cfg)
 

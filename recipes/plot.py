@@ -12,7 +12,10 @@ from torchhand.experiments.plots import plot_experiment
 def main(argv: list[str]) -> None:
     if not argv or argv[0] in ("-h", "--help") or len(argv) > 2:
         raise SystemExit(__doc__)
-    plot_experiment(argv[0], argv[1] if len(argv) > 1 else None)
+    try:
+        plot_experiment(argv[0], argv[1] if len(argv) > 1 else None)
+    except FileNotFoundError as err:  # a mistyped directory: one line, no traceback
+        raise SystemExit(f"plot: {err}") from None
 
 
 if __name__ == "__main__":

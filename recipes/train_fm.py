@@ -8,10 +8,11 @@ grid in ``fm_summary.md`` of the sweep directory.
 import hydra
 from omegaconf import DictConfig
 
+from torchhand.conf import CONF_DIR
 from torchhand.training.forward_model import train_forward_model
 
 
-@hydra.main(version_base="1.3", config_path="../conf/train_fm", config_name="train_fm")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR / "train_fm"), config_name="train_fm")
 def main(cfg: DictConfig) -> float:
     return train_forward_model(cfg)["val_loss"]
 

@@ -1,6 +1,9 @@
+import contextlib
+import io
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -35,6 +38,49 @@ ROOT = Path(__file__).resolve().parents[1]
 def train_cmd(run_dir, *overrides):
     """``python -m recipes.train`` into ``run_dir`` with ``overrides``."""
     return [sys.executable, "-m", "recipes.train", f"hydra.run.dir={run_dir}", *overrides]
+
+
+def _to_stderr(message, category, filename, lineno, file=None, line=None):
+    sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
+def run_here(recipe, *args, check=True):
+    """``python -m recipes.<recipe> args`` (a Hydra recipe: train, evaluate, experiment, tune,
+    collect, train_fm, render) in this process: the same Hydra application (composition, the
+    ``.hydra/`` record, the job, the exit status and messages), only without a fresh interpreter,
+    whose imports (torch, torchrl, mujoco: ~7 s of CPU here) were half of a smoke run. For the
+    tests of what a recipe does; the tests of the process itself (signals, kills, the installed
+    commands, the README) start real ones with ``run``.
+
+    Returns a ``CompletedProcess`` with the exit status and what the recipe printed; ``check``:
+    fail the test, with its stderr, unless it succeeded.
+    """
+    import importlib
+
+    main = importlib.import_module(f"recipes.{recipe}").main
+    argv = [f"recipes/{recipe}.py", *map(str, args)]
+    out, err, status = io.StringIO(), io.StringIO(), 0
+    # catch_warnings: each run warns afresh (a warning already shown in this process would
+    # otherwise be swallowed by the "once per location" rule) and leaves the filters as they were
+    with warnings.catch_warnings(), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        warnings.simplefilter("default")
+        warnings.showwarning = _to_stderr  # to the run's stderr, as in a process, not to pytest's record
+        saved_argv, sys.argv = sys.argv, argv
+        try:
+            main()
+        except SystemExit as exit_:
+            status = exit_.code if isinstance(exit_.code, int) else 1
+        finally:
+            sys.argv = saved_argv
+    done = subprocess.CompletedProcess(argv, status, out.getvalue(), err.getvalue())
+    if check:
+        assert status == 0, done.stderr[-3000:]
+    return done
+
+
+def train_here(run_dir, *overrides, check=True):
+    """``python -m recipes.train hydra.run.dir=run_dir overrides`` in this process (``run_here``)."""
+    return run_here("train", f"hydra.run.dir={run_dir}", *overrides, check=check)
 
 
 def run(cmd, timeout=600):

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_dir
 
+from conftest import run_here, train_here
 from torchhand.experiments import plan_jobs
 from torchhand.training import load_checkpoint
 
@@ -26,11 +27,8 @@ def compose_exp(*overrides):
 
 
 def experiment(tmp_path, *overrides, timeout=900):
-    cmd = [sys.executable, "-m", "recipes.experiment", "budget=smoke", "seeds=1", f"experiment_dir={tmp_path}",
-           f"hydra.run.dir={tmp_path}/.hydra", *overrides]
-    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
-    assert out.returncode == 0, out.stderr[-3000:]
-    return out
+    return run_here("experiment", "budget=smoke", "seeds=1", f"experiment_dir={tmp_path}", f"hydra.run.dir={tmp_path}/.hydra",
+                    *overrides)
 
 
 def test_all_six_experiments_exist():
@@ -144,14 +142,13 @@ def test_runs_experiments_at_smoke_budget(name, run, tmp_path):
 
 def test_plot_recipe_on_a_run_directory(tmp_path):
     run_dir = tmp_path / "run"
-    out = subprocess.run([sys.executable, "-m", "recipes.train", "debug=smoke", "total_frames=2048", f"hydra.run.dir={run_dir}"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr[-2000:]
-    out = subprocess.run([sys.executable, "-m", "recipes.plot", str(run_dir)], cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
+    train_here(run_dir, "debug=smoke", "total_frames=2048")
+    from recipes.plot import main as plot
+
+    plot([str(run_dir)])
     assert list((run_dir / "plots").glob("*.png"))
-    bad = subprocess.run([sys.executable, "-m", "recipes.plot", str(tmp_path / "nope")], cwd=ROOT, capture_output=True, text=True)
-    assert bad.returncode != 0 and "no directory" in bad.stderr
+    with pytest.raises(SystemExit, match=f"^plot: no directory {tmp_path / 'nope'}: pass a run, sweep or experiment directory$"):
+        plot([str(tmp_path / "nope")])  # the recipe prints that line and exits 1: no traceback
 
 
 @pytest.mark.slow
@@ -199,9 +196,8 @@ def test_seed_statistics_on_hand_made_results():
 def test_a_bad_value_in_the_last_run_fails_before_the_first_trains(tmp_path):
     """Every job's config is validated when the experiment is planned: the error names the run and
     the key, and no run directory was written."""
-    cmd = [sys.executable, "-m", "recipes.experiment", "experiment=exp1_ppo_vs_sac", "budget=smoke", "seeds=1",
-           f"experiment_dir={tmp_path}", f"hydra.run.dir={tmp_path}/.hydra", "+plan.runs.zz_last=['task=lift','env.num_envs=0']"]
-    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    out = run_here("experiment", "experiment=exp1_ppo_vs_sac", "budget=smoke", "seeds=1", f"experiment_dir={tmp_path}",
+                   f"hydra.run.dir={tmp_path}/.hydra", "+plan.runs.zz_last=['task=lift','env.num_envs=0']", check=False)
     assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr[-2000:]
     assert "run 'zz_last' (seed 0)" in out.stderr and "env.num_envs" in out.stderr
     assert not (tmp_path / "exp1_ppo_vs_sac" / "smoke" / "explore_ppo").exists()

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from conftest import run, train_cmd
+from conftest import run, run_here, train_cmd, train_here
 from torchhand import keys, make_env
 from torchhand.data import chunk_dirs, load_transitions
 from torchhand.training import load_checkpoint
@@ -64,18 +64,17 @@ def test_sigkill_at_random_moments_leaves_everything_readable(tmp_path):
 def test_same_seed_same_config_same_first_evaluation(tmp_path):
     results = []
     for name in ("a", "b"):
-        run(train_cmd(tmp_path / name, "task=explore", "object=egg", "debug=smoke", "total_frames=1024", "seed=3", "eval_episodes=2"))
+        train_here(tmp_path / name, "task=explore", "object=egg", "debug=smoke", "total_frames=1024", "seed=3", "eval_episodes=2")
         results.append(json.loads((tmp_path / name / "eval.json").read_text())["results"])
     assert results[0] == results[1]
 
 
 def test_unknown_names_on_the_command_line(tmp_path):
     for override, expected in [("task=reach", "task/reach"), ("object=ball", "object/ball"), ("synergy=pca", "synergy/pca")]:
-        out = subprocess.run(train_cmd(tmp_path, override), cwd=ROOT, capture_output=True, text=True, timeout=300)
+        out = train_here(tmp_path, override, check=False)
         assert out.returncode != 0
         assert expected in out.stderr and "Available options" in out.stderr, out.stderr[-1500:]
-    out = subprocess.run([sys.executable, "-m", "recipes.train_fm", f"dataset={tmp_path / 'none'}"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=300)
+    out = run_here("train_fm", f"dataset={tmp_path / 'none'}", check=False)
     assert out.returncode != 0 and "no transition dataset at" in out.stderr and "recipes.collect" in out.stderr
 
 
@@ -180,6 +179,9 @@ def test_ctrl_c_and_sigterm_checkpoint_and_say_how_to_resume(tmp_path, sig, code
     frames = load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"]
     assert 0 < frames < 12288  # the checkpoint of the interrupted run, not a periodic one (every 100k)
     command = err.strip().splitlines()[-1].split()
-    assert command[:3] == ["python", "-m", "recipes.train"] and "resume=true" in command
+    assert command[:3] == ["python", "-m", "recipes.train"] and "resume=true" in command and "total_frames=12288" in command
+    # the printed command, with one batch more to go instead of the rest of the 12,288 frames (the
+    # resume is what is tested, not the remaining training)
+    command = [f"total_frames={frames + 512}" if arg == "total_frames=12288" else arg for arg in command]
     run([sys.executable, *command[1:]])
-    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 12288
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == frames + 512

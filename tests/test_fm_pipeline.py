@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
-from conftest import ALL_OBJECTS, ALL_TASKS
+from conftest import ALL_OBJECTS, ALL_TASKS, train_here
 from torchhand import keys, make_env
 from torchhand.data import FIELDS, TransitionWriter, chunk_dirs, collect_from_cfg, load_transitions, read_meta
 from torchhand.models.forward_model import encoder_of, load_forward_model, make_forward_model
@@ -315,10 +315,8 @@ def test_default_model_provenance_ships_beside_it():
 def test_fm_on_trains_with_the_default_model_and_critic_options(tmp_path):
     for critic in ("state", "latent"):
         run_dir = tmp_path / critic
-        cmd = [sys.executable, "-m", "recipes.train", "task=lift", "object=egg", "fm=on", f"fm.critic={critic}",
-               "debug=smoke", "total_frames=2048", f"hydra.run.dir={run_dir}", "collect=true"]
-        out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
-        assert out.returncode == 0, out.stderr[-3000:]
+        train_here(run_dir, "task=lift", "object=egg", "fm=on", f"fm.critic={critic}", "debug=smoke", "total_frames=2048",
+                   "collect=true")
         from torchhand.training import load_checkpoint
 
         payload = load_checkpoint(run_dir / "checkpoints" / "last.pt")

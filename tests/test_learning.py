@@ -22,7 +22,7 @@ import json
 import pytest
 import torch
 
-from conftest import run, train_cmd
+from conftest import train_here
 from torchhand.training import load_checkpoint
 
 COMMON = ["task=lift", "object=egg", "debug=smoke", "eval_episodes=64", "logger=none", "torch_threads=1", "seed=0"]
@@ -36,7 +36,7 @@ MARGIN = {"ppo": 0.15, "sac": 0.08}
 @pytest.fixture(scope="module", params=["ppo", "sac"])
 def learned(request, tmp_path_factory):
     run_dir = tmp_path_factory.mktemp(request.param)
-    run(train_cmd(run_dir, *(PPO if request.param == "ppo" else SAC)), timeout=900)
+    train_here(run_dir, *(PPO if request.param == "ppo" else SAC))
     return request.param, run_dir
 
 

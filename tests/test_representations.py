@@ -9,7 +9,7 @@ from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from conftest import ROOT, TASKS, run, train_cmd
+from conftest import ROOT, TASKS, run_here, train_here
 from torchhand import keys
 from torchhand.envs.constants import OBJECTS
 from torchhand.models.forward_model import make_forward_model
@@ -259,7 +259,7 @@ def test_every_trainable_mode_checkpoints_resumes_and_evaluates(mode, tmp_path):
     from torchhand.training.policy import load_policy
 
     smoke = ["task=lift", "object=egg", "debug=smoke", "eval_episodes=2", "algo.frames_per_batch=512", "fm=on", f"fm.mode={mode}"]
-    run(train_cmd(tmp_path, *smoke, "total_frames=1024"))
+    train_here(tmp_path, *smoke, "total_frames=1024")
     saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert saved["meta"]["fm_mode"] == mode
     assert ("representation" in saved["modules"]) == (mode != "finetune")  # the decoder / predictor and target
@@ -270,12 +270,12 @@ def test_every_trainable_mode_checkpoints_resumes_and_evaluates(mode, tmp_path):
     td = env.reset()
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         assert torch.allclose(policy(td[0].clone())[keys.ACTION], agent.actor(td.clone())[keys.ACTION][0], atol=1e-6)
-    run(train_cmd(tmp_path, *smoke, "total_frames=2048", "resume=true"))
+    train_here(tmp_path, *smoke, "total_frames=2048", "resume=true")
     resumed = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert resumed["meta"]["frames"] == 2048
     first = next(k for k in saved["modules"]["actor"] if k.endswith("bottleneck.net.0.weight"))  # the encoder's first layer
     assert not torch.equal(resumed["modules"]["actor"][first], saved["modules"]["actor"][first])
-    run(["python", "-m", "recipes.evaluate", f"checkpoint={tmp_path / 'checkpoints' / 'last.pt'}", "episodes=2"])
+    run_here("evaluate", f"checkpoint={tmp_path / 'checkpoints' / 'last.pt'}", "episodes=2")
     assert json.loads((tmp_path / "eval.json").read_text())["results"]["egg"]["trained"]["episodes"] == 2
 
 

@@ -10,7 +10,7 @@ from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from conftest import ROOT, run, train_cmd
+from conftest import ROOT, train_here
 from torchhand import keys
 from torchhand.training import load_checkpoint
 from torchhand.training.agents import make_agent
@@ -23,7 +23,7 @@ SMOKE = ["task=lift", "object=egg", "debug=smoke", "total_frames=2048", "eval_ep
 def trained(tmp_path_factory):
     """A short PPO run: its checkpoint, its end-of-training evaluation."""
     run_dir = tmp_path_factory.mktemp("source")
-    run(train_cmd(run_dir, *SMOKE))
+    train_here(run_dir, *SMOKE)
     return run_dir
 
 
@@ -39,7 +39,7 @@ def test_training_moved_the_weights_away_from_their_initialization(trained, tmp_
     """The premise of the tests below: the saved policy is not the one a fresh run starts from
     (a fresh run of the same seed starts from the same initialization; with lr = 0 it stays there)."""
     fresh = tmp_path / "fresh"
-    run(train_cmd(fresh, *SMOKE, "algo.optimizer.lr=0", "total_frames=512"))
+    train_here(fresh, *SMOKE, "algo.optimizer.lr=0", "total_frames=512")
     moved = [not torch.equal(a, b) for a, b in zip(_weights(trained / "checkpoints" / "last.pt", "actor").values(),
                                                     _weights(fresh / "checkpoints" / "last.pt", "actor").values())]
     assert all(moved)
@@ -52,11 +52,11 @@ def test_resume_evaluates_the_saved_policy(trained, tmp_path):
     again = tmp_path / "resumed"
     shutil.copytree(trained, again)
     (again / "eval.json").unlink()
-    run(train_cmd(again, *SMOKE, "resume=true"))
+    train_here(again, *SMOKE, "resume=true")
     assert _trained_eval(again) == _trained_eval(trained)
     # checkpoint=PATH continues that checkpoint the same way (into its own run directory)
     (again / "eval.json").unlink()
-    run(train_cmd(tmp_path / "unused", *SMOKE, f"checkpoint={again / 'checkpoints' / 'last.pt'}"))
+    train_here(tmp_path / "unused", *SMOKE, f"checkpoint={again / 'checkpoints' / 'last.pt'}")
     assert _trained_eval(again) == _trained_eval(trained)
 
 
@@ -65,7 +65,7 @@ def test_resume_continues_the_optimizer_and_the_weights(trained, tmp_path):
     ignored the checkpoint would hold its fresh initialization) and the frame count goes on."""
     again = tmp_path / "resumed"
     shutil.copytree(trained, again)
-    run(train_cmd(again, *SMOKE, "resume=true", "total_frames=3072", "algo.optimizer.lr=0"))
+    train_here(again, *SMOKE, "resume=true", "total_frames=3072", "algo.optimizer.lr=0")
     last = load_checkpoint(again / "checkpoints" / "last.pt")
     assert last["meta"]["frames"] == 3072
     saved = load_checkpoint(trained / "checkpoints" / "last.pt")
@@ -82,7 +82,7 @@ def test_init_from_starts_from_the_saved_weights(trained, tmp_path):
     its weights are exactly the source's; its optimizer starts afresh and its frames from 0."""
     ckpt = trained / "checkpoints" / "last.pt"
     new = tmp_path / "next"
-    run(train_cmd(new, *SMOKE, f"init_from={ckpt}", "object=pen", "total_frames=512", "algo.optimizer.lr=0"))
+    train_here(new, *SMOKE, f"init_from={ckpt}", "object=pen", "total_frames=512", "algo.optimizer.lr=0")
     last = load_checkpoint(new / "checkpoints" / "last.pt")
     assert last["meta"]["frames"] == 512 and last["meta"]["object"] == "pen"
     saved = load_checkpoint(ckpt)
@@ -143,7 +143,7 @@ def _rows(saved):
 def sac_run(tmp_path_factory):
     """A short SAC run (2048 frames, 2 batches) whose checkpoints hold its replay buffer."""
     run_dir = tmp_path_factory.mktemp("sac")
-    run(train_cmd(run_dir, *SAC))
+    train_here(run_dir, *SAC)
     return run_dir
 
 
@@ -156,7 +156,7 @@ def test_sac_resume_refills_the_replay_buffer(sac_run, tmp_path):
     saved = _replay(run_dir)
     assert saved["frames"] == 2048 and saved["buffer"]["_writer"]["_write_count"] == 2048
     before = _rows(saved)[:2048]
-    out = run(train_cmd(run_dir, *SAC, "total_frames=4096", "resume=true"))
+    out = train_here(run_dir, *SAC, "total_frames=4096", "resume=true")
     assert "empty replay buffer" not in out.stderr
     after = _replay(run_dir)
     assert after["frames"] == 4096 and after["buffer"]["_writer"]["_write_count"] == 4096
@@ -174,7 +174,7 @@ def test_sac_resume_with_another_runs_buffer_warns_and_goes_on(sac_run, tmp_path
     run_dir = tmp_path / "run"
     path = run_dir / "checkpoints" / "replay.pt"
     torch.save({**_replay(run_dir), "frames": 1024}, path)
-    out = run(train_cmd(run_dir, *SAC, "total_frames=4096", "resume=true"))
+    out = train_here(run_dir, *SAC, "total_frames=4096", "resume=true")
     assert "resuming at 2048 frames with an empty replay buffer" in out.stderr and "saved at 1024 frames" in out.stderr
     assert _replay(run_dir)["buffer"]["_writer"]["_write_count"] == 2048  # only this run's batches
 

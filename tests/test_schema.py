@@ -2,14 +2,11 @@
 per mistake naming the key, the value and what is allowed; the recipes print it without a traceback."""
 
 import itertools
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_dir
 
-from conftest import ALL_OBJECTS, ALL_TASKS, ROOT
+from conftest import ALL_OBJECTS, ALL_TASKS, ROOT, run_here
 from torchhand.training import train
 from torchhand.training.schema import RULES, ConfigError, problems, validate
 
@@ -100,10 +97,10 @@ def test_train_refuses_a_bad_config_before_building_anything(tmp_path):
 
 @pytest.mark.parametrize("recipe", ["train", "experiment"])
 def test_recipes_print_the_message_without_a_traceback(recipe, tmp_path):
-    args = [sys.executable, "-m", f"recipes.{recipe}", "seed=abc", "env.num_envs=0", f"run_dir={tmp_path}"]
+    args = ["seed=abc", "env.num_envs=0", f"run_dir={tmp_path}"]
     if recipe == "experiment":
-        args = [*args[:3], "experiment=exp2_cube", "budget=smoke", f"experiment_dir={tmp_path}", *args[3:5]]
-    out = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=300)
+        args = ["experiment=exp2_cube", "budget=smoke", f"experiment_dir={tmp_path}", *args[:2]]
+    out = run_here(recipe, *args, check=False)
     assert out.returncode == 2, out.stderr[-2000:]
     assert "Traceback" not in out.stderr
     assert "config error: 2 config values are not allowed:" in out.stderr

@@ -1,4 +1,5 @@
-"""Training end to end through the real entry points (subprocesses), resume after a kill, a sweep."""
+"""Training end to end through the real entry points (in subprocesses where the process is the
+subject), resume after a kill, a sweep."""
 
 import json
 import math
@@ -13,7 +14,7 @@ import pytest
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from conftest import run, train_cmd
+from conftest import run, run_here, train_cmd, train_here
 from torchhand.training import check_compatible, load_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -105,8 +106,8 @@ def test_non_finite_loss_skips_the_step_and_keeps_the_weights(algo):
     from torchhand.training.agents import make_agent
 
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
-        extra = ["algo.minibatch_size=16", "algo.epochs=1"] if algo == "ppo" else [
-            "algo.init_random_frames=0", "algo.batch_size=16", "algo.utd_ratio=0.125"]
+        extra = ["algo.minibatch_size=16", "algo.epochs=1"] if algo == "ppo" else [  # compiling SAC's loss: ~70 s, and the
+            "algo.init_random_frames=0", "algo.batch_size=16", "algo.utd_ratio=0.125", "algo.compile=false"]  # guard is outside it
         cfg = compose("config", overrides=[f"algo={algo}", "task=stabilize", "run_dir=/tmp/unused", *extra])
     env = make_env("stabilize", "cube", num_envs=8, max_steps=20)
     agent = make_agent(cfg, env, "state")
@@ -120,7 +121,7 @@ def test_non_finite_loss_skips_the_step_and_keeps_the_weights(algo):
 
 
 def test_sac_smoke(tmp_path):
-    run(train_cmd(tmp_path, "task=explore", "object=cube", "algo=sac", "debug=smoke", "algo.utd_ratio=0.05"))
+    train_here(tmp_path, "task=explore", "object=cube", "algo=sac", "debug=smoke", "algo.utd_ratio=0.05")
     acc = EventAccumulator(str(tmp_path))
     acc.Reload()
     tags = set(acc.Tags()["scalars"])
@@ -132,7 +133,7 @@ def test_sac_smoke(tmp_path):
 
 def test_evaluate_recipe_on_another_object(ppo_run):
     run_dir, _ = ppo_run
-    out = run([sys.executable, "-m", "recipes.evaluate", f"checkpoint={run_dir / 'checkpoints' / 'last.pt'}", "object=pen", "episodes=2"])
+    out = run_here("evaluate", f"checkpoint={run_dir / 'checkpoints' / 'last.pt'}", "object=pen", "episodes=2")
     assert "evaluated on pen" in out.stdout
     results = json.loads((run_dir / "eval.json").read_text())["results"]
     assert {"egg", "pen"} <= set(results)  # the end-of-training evaluation is kept
@@ -156,7 +157,7 @@ def test_resume_after_a_kill_reaches_the_frame_count(tmp_path):
 
 
 def test_resume_without_a_checkpoint_says_how(tmp_path):
-    out = subprocess.run(train_cmd(tmp_path, "debug=smoke", "resume=true"), cwd=ROOT, capture_output=True, text=True, timeout=300)
+    out = train_here(tmp_path, "debug=smoke", "resume=true", check=False)
     assert out.returncode != 0 and "resume=true but there is no" in out.stderr
 
 
@@ -184,7 +185,7 @@ def test_checkpoint_errors(tmp_path, ppo_run):
 def test_init_from_checks_the_layout(tmp_path, ppo_run):
     run_dir, _ = ppo_run
     ckpt = run_dir / "checkpoints" / "last.pt"
-    out = subprocess.run(train_cmd(tmp_path, "task=rotate", "debug=smoke", f"init_from={ckpt}"), cwd=ROOT, capture_output=True, text=True, timeout=300)
+    out = train_here(tmp_path, "task=rotate", "debug=smoke", f"init_from={ckpt}", check=False)
     assert out.returncode != 0 and "does not fit this env" in out.stderr and "task" in out.stderr
 
 
@@ -209,7 +210,7 @@ def test_two_local_collector_workers(tmp_path):
 
 
 def test_workers_refuse_per_worker_normalization(tmp_path):
-    out = subprocess.run(train_cmd(tmp_path, "debug=smoke", "collector.num_workers=2"), cwd=ROOT, capture_output=True, text=True, timeout=300)
+    out = train_here(tmp_path, "debug=smoke", "collector.num_workers=2", check=False)
     assert out.returncode != 0 and "env.obs_norm=false" in out.stderr
 
 

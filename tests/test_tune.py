@@ -13,7 +13,7 @@ import yaml
 from hydra import compose, initialize_config_dir
 from optuna.trial import TrialState
 
-from conftest import ROOT
+from conftest import ROOT, run_here
 from torchhand.experiments.tune import SearchSpaceError, run_study, validate_space
 
 
@@ -45,8 +45,7 @@ def test_a_killed_study_resumes_to_its_trial_count_in_the_same_database(tmp_path
     assert proc.poll() is None, "the study ended before the kill"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
-    assert out.returncode == 0, out.stderr[-3000:]
+    out = run_here("tune", *cmd[3:])  # the resuming process need not be a fresh one
     assert "1 trial(s) of a killed process marked failed" in out.stdout
     states = [t.state for t in trials(tmp_path)]
     assert states.count(TrialState.COMPLETE) + states.count(TrialState.PRUNED) == 3
@@ -94,9 +93,8 @@ def test_bad_search_spaces_name_the_entry(entry, message):
 
 
 def test_a_bad_space_fails_before_the_first_trial(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "recipes.tune", "tune=smoke", f"tune_dir={tmp_path}",
-                          f"hydra.run.dir={tmp_path / 'h'}", "+tune.space.nope={type:int,low:1,high:2}"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    out = run_here("tune", "tune=smoke", f"tune_dir={tmp_path}", f"hydra.run.dir={tmp_path / 'h'}",
+                   "+tune.space.nope={type:int,low:1,high:2}", check=False)
     assert out.returncode == 2 and "tune.space['nope']: the training config has no key 'nope'" in out.stderr and "Traceback" not in out.stderr
     assert not (tmp_path / "smoke" / "trial_000").exists()
 

@@ -2,12 +2,11 @@
 checkpoint=zoo:<name> works wherever a checkpoint is taken."""
 
 import json
-import sys
 
 import pytest
 import torch
 
-from conftest import ROOT, run, train_cmd
+from conftest import run_here, train_here
 from torchhand import keys, zoo
 from torchhand.training import load_checkpoint, load_policy
 from torchhand.training.evaluate import evaluate_policy
@@ -57,17 +56,16 @@ def test_explore_cube_beats_the_random_policy():
 
 
 def test_zoo_checkpoints_in_the_recipes(tmp_path):
-    out = run([sys.executable, "-m", "recipes.evaluate", "checkpoint=zoo:lift-cube", "episodes=2", f"out={tmp_path / 'eval.json'}"])
+    out = run_here("evaluate", "checkpoint=zoo:lift-cube", "episodes=2", f"out={tmp_path / 'eval.json'}")
     assert "policy trained on cube" in out.stdout
     assert json.loads((tmp_path / "eval.json").read_text())["results"]["cube"]["trained"]["episodes"] == 2
     # continue training from it (a new run: the actor and obs normalization come from the zoo)
-    run(train_cmd(tmp_path / "more", "task=lift", "object=cube", "debug=smoke", "total_frames=1024", "eval_episodes=1",
-                  "init_from=zoo:lift-cube", "algo.optimizer.lr=0", "logger=none"))
+    train_here(tmp_path / "more", "task=lift", "object=cube", "debug=smoke", "total_frames=1024", "eval_episodes=1",
+               "init_from=zoo:lift-cube", "algo.optimizer.lr=0", "logger=none")
     continued = load_checkpoint(tmp_path / "more" / "checkpoints" / "last.pt")["modules"]["actor"]
     shipped = load_checkpoint("zoo:lift-cube")["modules"]["actor"]
     assert all(torch.equal(v, continued[k]) for k, v in shipped.items())
-    run([sys.executable, "-m", "recipes.collect", f"out={tmp_path / 'data'}", "policy=zoo:lift-cube", "objects=[cube]",
-         "frames=64", "progress=false"])
+    run_here("collect", f"out={tmp_path / 'data'}", "policy=zoo:lift-cube", "objects=[cube]", "frames=64", "progress=false")
 
 
 @pytest.mark.slow
