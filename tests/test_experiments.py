@@ -249,6 +249,18 @@ def test_frames_to_reach_a_level_on_hand_made_curves(tmp_path):
     # slow: seed 0 never (means up to 0.1); seed 1 means 0, 0.1, 0.3, 0.5 -> 4000; median unknown
     assert by_run["slow"]["frames"] == [None, 4000.0] and by_run["slow"]["median"] is None
     assert "0: > 4,000, 1: 4,000" in text and "| > 4,000 |" in text and "0: 3,000, 1: 1,000" in text
+    # a level per object: the cube's here; a run on an object without a level is left out
+    jobs[2].object = jobs[3].object = "egg"  # slow's seeds
+    _, rows = efficiency_table(jobs, {"lift": {"cube": 0.4, "egg": 0.05}}, {"fast": "lift", "slow": "lift"}, window=2)
+    by_run = {r["run"]: r for r in rows}
+    assert by_run["fast"]["frames"] == [3000.0, 1000.0] and by_run["fast"]["level"] == 0.4
+    # slow at 0.05: seed 0 means 0, 0, 0.05 -> 3000; seed 1 means 0, 0.1 -> 2000
+    assert by_run["slow"]["frames"] == [3000.0, 2000.0] and by_run["slow"]["level"] == 0.05
+    assert [r["run"] for r in efficiency_table(jobs, {"lift": {"cube": 0.4}}, {"fast": "lift", "slow": "lift"})[1]] == ["fast"]
+    with pytest.raises(ValueError, match=r"plan.efficiency.lift: 'high' is not a number"):
+        efficiency_table(jobs, {"lift": "high"}, {"fast": "lift", "slow": "lift"})
+    for job in jobs[2:]:
+        job.object = "cube"
     # the curves behind the table, drawn when the experiment's config asks for the table
     from omegaconf import OmegaConf
 
@@ -257,6 +269,8 @@ def test_frames_to_reach_a_level_on_hand_made_curves(tmp_path):
     OmegaConf.save(OmegaConf.create({"plan": {"name": "x", "efficiency": {"lift": 0.4}}}), tmp_path / "config.yaml")
     written = plot_experiment(tmp_path)
     assert tmp_path / "plots" / "efficiency_lift.png" in written
+    OmegaConf.save(OmegaConf.create({"plan": {"name": "x", "efficiency": {"lift": {"cube": 0.4, "egg": 0.2}}}}), tmp_path / "config.yaml")
+    assert tmp_path / "plots" / "efficiency_lift.png" in plot_experiment(tmp_path)  # a dashed line per object's level
     OmegaConf.save(OmegaConf.create({"plan": {"name": "x"}}), tmp_path / "config.yaml")
     (tmp_path / "plots" / "efficiency_lift.png").unlink()
     with pytest.raises(FileNotFoundError, match="no TensorBoard logs"):  # no levels: no efficiency plot, and no reward curves here

@@ -5,7 +5,9 @@ in how fast they get there, which is what a representation is expected to buy. T
 the training one (``train/<metric key>``, logged every batch: the stochastic policy's share of
 steps off the palm on lift, its orientations per finished episode on explore), smoothed by a
 trailing mean over ``window`` logged points so that one lucky batch does not count as "reached".
-``plan.efficiency`` (``{task: level}``) in an experiment's config turns the table on in its report.
+``plan.efficiency`` (``{task: level}``, or ``{task: {object: level}}`` where the objects differ too much
+for one level: the cube's lift curves at a tenth of the budget stay below the egg's) in an
+experiment's config turns the table on in its report.
 """
 
 from __future__ import annotations
@@ -50,6 +52,27 @@ def frames_to_reach(frames, values, level: float, window: int = WINDOW) -> float
     return float(frames[hit[0]]) if hit.size else None
 
 
+def level_of(levels: dict, task: str, object: str) -> float | None:
+    """The level of ``task`` on ``object`` in ``levels`` (``plan.efficiency``): ``levels[task]`` when
+    it is a number, ``levels[task][object]`` when it is a mapping by object; None where none is set.
+
+    Examples:
+        >>> level_of({"lift": 0.2}, "lift", "pen"), level_of({"lift": {"cube": 0.1}}, "lift", "cube")
+        (0.2, 0.1)
+        >>> level_of({"lift": {"cube": 0.1}}, "lift", "egg") is None, level_of({"lift": 0.2}, "explore", "egg") is None
+        (True, True)
+    """
+    level = levels.get(task)
+    if hasattr(level, "get"):  # a dict or an OmegaConf DictConfig: one level per object
+        level = level.get(object)
+    if level is None:
+        return None
+    if isinstance(level, bool) or not isinstance(level, (int, float)):
+        raise ValueError(f"plan.efficiency.{task}: {level!r} is not a number; give a level such as {task}: 0.2, "
+                         f"or one per object such as {task}: {{cube: 0.1, egg: 0.2}}")
+    return float(level)
+
+
 def run_efficiency(run_dir: str | Path, task: str, level: float, window: int = WINDOW) -> float | None:
     """:func:`frames_to_reach` on a run directory's ``train/<metric key>`` curve (None if it has none)."""
     from torchhand.experiments.plots import read_scalars
@@ -68,12 +91,13 @@ def efficiency_table(jobs, levels: dict, tasks: dict[str, str], window: int = WI
     by_run: dict[str, list] = {}
     for job in jobs:
         task = tasks.get(job.run)
-        if task in levels and job.period is None:
+        if task is not None and job.period is None and level_of(levels, task, job.object) is not None:
             by_run.setdefault(job.run, []).append(job)
     rows, body = [], []
     for run, members in by_run.items():
-        task, level = tasks[run], float(levels[tasks[run]])
         members = sorted(members, key=lambda j: j.seed)
+        task = tasks[run]
+        level = level_of(levels, task, members[0].object)  # a run's seeds share its object
         reached = [run_efficiency(j.dir, task, level, window) for j in members]
         budget = max(j.frames for j in members)
         # unreached seeds rank above every reached one: the median of that ordering

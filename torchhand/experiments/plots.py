@@ -259,7 +259,11 @@ def plot_efficiency(root: str | Path, levels: dict, out_dir: str | Path | None =
         if not drawn:
             plt.close(fig)
             continue
-        ax.axhline(float(level), color="#c44e52", ls="--", lw=1, label=f"level {float(level):g}")
+        # one level for the task, or one per object (plan.efficiency.<task>: {object: level})
+        marks = level.items() if hasattr(level, "items") else [(None, level)]
+        for (obj, value), style in zip(marks, ["--", ":", "-.", (0, (5, 5))] * 4):
+            ax.axhline(float(value), color="#c44e52", ls=style, lw=1,
+                       label=f"level {float(value):g}" + (f" ({obj})" if obj is not None else ""))
         ax.set_xlabel("frames")
         ax.set_ylabel(f"{tag} (trailing mean of {WINDOW})")
         ax.set_title(f"{task}: sample efficiency", fontsize=10)

@@ -16,8 +16,11 @@ plan:
   description: "State vs the forward model's code (frozen, finetune, auxiliary, self_predictive) on explore and lift, every object, the tuned recipe."
   objects: [cube, egg, pen]
   # sample efficiency (report.md, plots/efficiency_<task>.png): frames until the training curve's
-  # trailing mean first reaches these levels, about half of what the state baseline ends at
-  efficiency: {lift: 0.2, explore: 7.0}
+  # trailing mean first reaches these levels, about half of what the state baseline ends at. Lift
+  # has one per object: at the short budget the cube's state runs end near 0.1 (the egg's 0.46),
+  # and the pen is off the palm a quarter of the time under a random policy (0.26), so its level
+  # sits between that and the 700k-frame tuned recipe's 0.51
+  efficiency: {lift: {cube: 0.1, egg: 0.2, pen: 0.35}, explore: 7.0}
   runs:
     explore_state: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
     explore_frozen: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=frozen]
