@@ -23,9 +23,16 @@ plan:
     # lift_drop.yaml on the egg): with all 20 actuators a policy can lift the cube and throw it,
     # which eq. 3.5's -10 pays better than holding it (lift_tuned_anneal seed 0 did: 13-step episodes)
     lift_tuned_drop: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, task.options.weights.drop=-250.0]
+    # the study's update rate (15 epochs of 256-frame minibatches per 2048 frames: 3x the thesis's
+    # gradient steps per frame) on the thesis's 7 ad hoc synergies: the thesis's settings still rise
+    # at 700k frames and the full20 recipe levels off by 300k (docs/results.md, "Tuning"); does the
+    # speed come from the updates and the consistency from the action space?
+    lift_tuned_adhoc: [task=lift, algo=ppo_tuned, env.num_envs=64, env.obs_norm=false]
+    # the thesis's settings (entropy 0.1, lr decay, ad hoc synergies) with the same 3x update rate
+    lift_updates3x: [task=lift, algo.frames_per_batch=2048, algo.minibatch_size=256, algo.epochs=15]
     # the same recipe on explore, unchanged (the lift study's winner; is one set enough for both?)
     explore_tuned: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
     # the shaped rotate task with the same recipe (the zoo's rotate-cube)
     rotate_z_tuned: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
+  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [lift_tuned_adhoc, lift], [lift_updates3x, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []
