@@ -47,10 +47,11 @@ def measure(algo: str, frames: int, extra: list[str]) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--ppo-frames", type=int, default=16384)
-    parser.add_argument("--sac-frames", type=int, default=4096)
+    parser.add_argument("--sac-frames", type=int, default=4096, help="0 skips the SAC rows")
     parser.add_argument("--num-envs", type=int, default=32)
     parser.add_argument("--no-gym", action="store_true", help="skip the gym-backend rows (the slow ones)")
     parser.add_argument("--no-compile", action="store_true", help="skip the algo.compile=true rows")
+    parser.add_argument("--no-async", action="store_true", help="skip the collector.sync=false rows (PPO, obs_norm off)")
     parser.add_argument("--out", default="benchmarks/results/train_throughput.json")
     args = parser.parse_args()
     gym, native = ["env.backend=gym"], ["env.backend=native", f"env.num_envs={args.num_envs}"]
@@ -60,23 +61,43 @@ def main() -> None:
     compiled = [] if args.no_compile else [["algo.compile=true"]]
     rows = []
     for algo, frames, extra in (("ppo", args.ppo_frames, []), ("sac", args.sac_frames, sac)):
+        if frames <= 0:  # --sac-frames 0: the PPO rows only
+            continue
         if not args.no_gym:
             rows.append({"backend": "gym", "compile": False, **measure(algo, frames, gym + extra)})
         for c in [[], *compiled]:
             rows.append({"backend": f"native x{args.num_envs}", "compile": bool(c), **measure(algo, frames, native + extra + c)})
+    if not args.no_async:
+        # collection overlapped with the update (collector.sync=false: a worker process keeps
+        # stepping the hands while this one updates). It needs env.obs_norm=false, so its yardstick
+        # is a synchronous run of that same config: e2e/collect is the overlapped run's frames/s over
+        # the synchronous run's collect-only rate (in the overlapped run "collect s" is only the
+        # time the learner waited for a batch). The learner takes one torch thread, so the worker's
+        # rollout threads keep the cores while it updates.
+        base = {"backend": f"native x{args.num_envs}", "compile": False, "collector": "sync",
+                **measure("ppo", args.ppo_frames, native + ["env.obs_norm=false"])}
+        over = {"backend": f"native x{args.num_envs}", "compile": False, "collector": "async",
+                **measure("ppo", args.ppo_frames, native + ["env.obs_norm=false", "collector.sync=false", "torch_threads=1"])}
+        over["wait_s"] = over["collect_s"]
+        over["collect_frames_per_s"] = base["collect_frames_per_s"]
+        over["speedup_over_sync"] = over["frames_per_s"] / base["frames_per_s"]
+        rows += [base, over]
     print(f"\nlift/egg, same config but the backend, {os.cpu_count()} cores\n")
-    print(f"{'algo':<5} {'backend':<11} {'compile':<8} {'frames':>7} {'frames/s':>9} {'collect s':>10} {'update s':>9} "
+    print(f"{'algo':<5} {'backend':<11} {'compile':<8} {'collector':<9} {'frames':>7} {'frames/s':>9} {'collect s':>10} {'update s':>9} "
           f"{'collect-only fps':>17} {'e2e/collect':>12}")
-    print("-" * 96)
+    print("-" * 106)
     for r in rows:
         r["end_to_end_over_collect_only"] = r["frames_per_s"] / r["collect_frames_per_s"]
-        print(f"{r['algo']:<5} {r['backend']:<11} {str(r['compile']):<8} {r['frames']:>7} {r['frames_per_s']:>9.0f} {r['collect_s']:>10.1f} "
+        print(f"{r['algo']:<5} {r['backend']:<11} {str(r['compile']):<8} {r.get('collector', 'sync'):<9} {r['frames']:>7} {r['frames_per_s']:>9.0f} {r['collect_s']:>10.1f} "
               f"{r['update_s']:>9.1f} {r['collect_frames_per_s']:>17.0f} {r['end_to_end_over_collect_only']:>11.2f}x")
     for algo in ("ppo", "sac"):
         g = [r for r in rows if r["algo"] == algo and r["backend"] == "gym"]
-        n = [r for r in rows if r["algo"] == algo and r["backend"] != "gym" and not r["compile"]]
+        n = [r for r in rows if r["algo"] == algo and r["backend"] != "gym" and not r["compile"] and "collector" not in r]
         if g and n:
             print(f"{algo}: native / gym = {n[0]['frames_per_s'] / g[0]['frames_per_s']:.2f}x")
+    for r in rows:
+        if "speedup_over_sync" in r:
+            print(f"ppo, obs_norm off: collector.sync=false / sync = {r['speedup_over_sync']:.2f}x end to end")
     result = {
         "benchmark": "train_throughput",
         "task": "lift",

@@ -214,6 +214,22 @@ def test_workers_refuse_per_worker_normalization(tmp_path):
     assert out.returncode != 0 and "env.obs_norm=false" in out.stderr
 
 
+def test_asynchronous_collection_trains_to_the_end(tmp_path):
+    """collector.sync=false: TorchRL's asynchronous collector (one worker process that keeps stepping
+    while this one updates) trains to the final frame count, checkpoints and evaluates as a
+    synchronous run does. (Its weight pushes to the worker are TorchRL's, tested there.)"""
+    run(train_cmd(tmp_path, "task=lift", "object=cube", "debug=smoke", "total_frames=2048", "env.obs_norm=false",
+                  "env.num_envs=4", "collector.sync=false", "eval_episodes=1"))
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 2048
+    assert json.loads((tmp_path / "eval.json").read_text())["frames"] == 2048
+
+
+def test_asynchronous_collection_refuses_per_worker_normalization(tmp_path):
+    out = train_here(tmp_path, "debug=smoke", "collector.sync=false", check=False)
+    assert out.returncode != 0
+    assert "collector.sync=false with env.obs_norm=true" in out.stderr and "env.obs_norm=false" in out.stderr
+
+
 @pytest.mark.slow
 def test_submitit_local_multirun(tmp_path):
     """The code path Slurm uses (hydra-submitit-launcher: pickled jobs, a submitit folder, results

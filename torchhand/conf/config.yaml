@@ -34,6 +34,7 @@ collect: false                      # record the run's transitions in <run_dir>/
 collector:                          # where experience is collected (docs/scaling.md)
   num_workers: 1                    # > 1: that many worker processes, each with its own batch of hands
   backend: process                  # process (this machine) or ray (a Ray cluster)
+  sync: true                        # false: workers keep collecting during updates (overlap, stale weights; docs/scaling.md)
 torch_threads: ${oc.decode:${oc.env:TORCHHAND_TORCH_THREADS,null}}  # for updates; null = every core (collection on native: 1)
 # (default: the environment's TORCHHAND_TORCH_THREADS, else null: set it to 1 where several jobs share the cores)
 

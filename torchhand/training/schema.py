@@ -126,6 +126,7 @@ RULES: dict[str, Rule] = {
     "eval.video_episodes": _int("episodes in the video", 1, 1),
     "collector.num_workers": _int("collector processes", 1, 1),
     "collector.backend": _choice("where experience is collected", ["process", "ray"]),
+    "collector.sync": _bool("wait for each batch (true) or keep collecting during updates (false)"),
     "env.num_envs": _int("hands stepped together", 32, 1, nullable=True),
     "env.num_threads": _int("rollout threads; null for one per core", 2, 1, nullable=True),
     "env.max_delta": _num("largest target change per step, a fraction of each half range", 0.1, 0, 2, low_open=True),

@@ -55,6 +55,7 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Coll
     """A TorchRL collector over ``env`` in this process, or over ``collector.num_workers`` copies of
     it in worker processes (``collector.backend``: ``process``, or ``ray`` on a Ray cluster)."""
     workers = int(cfg.collector.num_workers)
+    sync = bool(cfg.collector.get("sync", True))
     common = dict(
         frames_per_batch=cfg.algo.frames_per_batch,
         total_frames=frames_left,
@@ -62,12 +63,14 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Coll
         device=cfg.device,
         auto_register_policy_transforms=False,  # the policy needs no env transform
     )
-    if workers <= 1:
+    if workers <= 1 and sync:
         return Collector(env, policy, **common)
     if cfg.env.obs_norm:
+        what = f"collector.num_workers={workers}" if sync else "collector.sync=false"
         raise ValueError(
-            f"collector.num_workers={workers} with env.obs_norm=true: each worker would keep its own "
-            f"normalization statistics; set env.obs_norm=false (or num_workers=1)"
+            f"{what} with env.obs_norm=true: each worker process would keep its own normalization "
+            f"statistics, which the checkpoint and the evaluation would not see; set env.obs_norm=false"
+            + (" (or num_workers=1)" if sync else " (or collector.sync=true)")
         )
     container = OmegaConf.to_container(cfg, resolve=True)
     seed = int(cfg.seed) + frames_done
@@ -76,8 +79,13 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Coll
         # RayCollector hands its own collectors' options through collector_kwargs (it refuses them
         # as its own keywords); Ray starts a local instance unless RAY_ADDRESS names a cluster.
         kwargs = {"auto_register_policy_transforms": common.pop("auto_register_policy_transforms")}
-        return Collector(makers, policy, backend="ray", num_collectors=workers, sync=True, collector_kwargs=kwargs, **common)
-    return Collector(makers, policy, backend=cfg.collector.backend, num_collectors=workers, sync=True, **common)
+        return Collector(makers, policy, backend="ray", num_collectors=workers, sync=sync, collector_kwargs=kwargs, **common)
+    # sync=false: TorchRL's asynchronous multi-process collector. Its workers keep stepping while
+    # this process updates, so collection and the update overlap (on 2 cores, one each) at the price
+    # of stale weights: a batch is collected by the weights of one update or more before. PPO's loss
+    # corrects for that through the log-probabilities stored at collection (the importance ratio),
+    # as IMPALA-style learners do; how stale depends on timing, so runs do not repeat bit for bit.
+    return Collector(makers, policy, backend=cfg.collector.backend, num_collectors=workers, sync=sync, **common)
 
 
 def batch_stats(batch, task: str) -> dict[str, float]:
