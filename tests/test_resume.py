@@ -93,6 +93,37 @@ def test_init_from_starts_from_the_saved_weights(trained, tmp_path):
     assert steps(last) < steps(saved)  # a fresh optimizer: only this run's own steps
 
 
+@pytest.mark.parametrize("algo", ["ppo_tuned", "sac"])  # the rates that no schedule resets at each update
+def test_a_resume_keeps_the_configs_learning_rate_and_the_checkpoints_moments(algo):
+    """torch's Optimizer.load_state_dict brings back the saved learning rate; a resume with
+    algo.optimizer.lr changed must train at the new one (the moments and step count still continue)."""
+    from torchhand.envs import make_env
+    from torchhand.training.agents import make_agent
+    from torchhand.training.policy import load_policy_into
+
+    saved_agent = make_agent(_compose(f"algo={algo}", "algo.optimizer.lr=1e-3", "algo.compile=false"),
+                             make_env("lift", "cube", num_envs=2), "state")
+    for opt in saved_agent.optimizers().values():  # a step's worth of moments to carry over
+        for group in opt.param_groups:
+            for p in group["params"]:
+                opt.state[p] = {"step": torch.tensor(7.0), "exp_avg": torch.ones_like(p), "exp_avg_sq": torch.ones_like(p)}
+    payload = {"modules": {n: m.state_dict() for n, m in saved_agent.modules().items()},
+               "optimizers": {n: o.state_dict() for n, o in saved_agent.optimizers().items()}}
+    env = make_env("lift", "cube", num_envs=2)
+    agent = make_agent(_compose(f"algo={algo}", "algo.optimizer.lr=0", "algo.compile=false"), env, "state")
+    load_policy_into(payload, agent, env, with_optimizers=True)
+    for opt in agent.optimizers().values():
+        assert all(group["lr"] == 0 for group in opt.param_groups)
+        assert all(state["step"].item() == 7 for state in opt.state.values())
+
+
+def test_init_from_a_policy_of_other_layer_sizes_says_which_algo_to_use(trained, tmp_path):
+    out = train_here(tmp_path, *SMOKE, f"init_from={trained / 'checkpoints' / 'last.pt'}", "algo.hidden_sizes=[64,64]",
+                     "total_frames=512", check=False)
+    assert out.returncode != 0 and "Traceback" not in out.stderr
+    assert "other layer sizes" in out.stderr and "hidden sizes [256, 256]" in out.stderr and "algo.hidden_sizes=[256,256]" in out.stderr
+
+
 # --- fm=on: what the actor and the critic read ------------------------------------------------
 def _compose(*overrides):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):

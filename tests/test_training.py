@@ -187,6 +187,7 @@ def test_init_from_checks_the_layout(tmp_path, ppo_run):
     ckpt = run_dir / "checkpoints" / "last.pt"
     out = train_here(tmp_path, "task=rotate", "debug=smoke", f"init_from={ckpt}", check=False)
     assert out.returncode != 0 and "does not fit this env" in out.stderr and "task" in out.stderr
+    assert "Traceback" not in out.stderr  # the message, not a stack
 
 
 def test_two_by_two_sweep_and_summary(tmp_path):

@@ -35,6 +35,7 @@ def run_train(cfg: DictConfig) -> float:
     """Train (``torchhand-train`` / ``python -m recipes.train``); return the trained policy's key
     metric, for Hydra sweepers that optimise a value."""
     from torchhand.training import train
+    from torchhand.training.checkpoint import CheckpointMismatch
     from torchhand.training.health import TrainingDiverged
     from torchhand.training.schema import ConfigError
 
@@ -44,6 +45,8 @@ def run_train(cfg: DictConfig) -> float:
         _fail("\n", err, status=1)
     except ConfigError as err:
         _fail("config error: ", err)
+    except CheckpointMismatch as err:  # resume=, checkpoint=, init_from= of another run's layout
+        _fail("checkpoint: ", err)
     return next((v for k, v in metrics.items() if k.startswith("eval/trained/") and "episode_reward" not in k), 0.0)
 
 

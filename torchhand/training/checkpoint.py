@@ -117,6 +117,11 @@ def run_dir_of(checkpoint, default_root: str | Path = "outputs") -> Path:
     return Path(checkpoint).resolve().parent.parent
 
 
+class CheckpointMismatch(ValueError):
+    """A checkpoint that does not fit the run that loads it (its env layout or its networks): the
+    message names what differs and what to pass; the recipes print it without a traceback."""
+
+
 def check_compatible(saved: dict, current: dict, *, source: str = "checkpoint") -> None:
     """Raise a ``ValueError`` naming every layout field where ``saved`` and ``current`` differ."""
     diffs = [
@@ -125,7 +130,7 @@ def check_compatible(saved: dict, current: dict, *, source: str = "checkpoint") 
         if _norm(saved.get(field)) != _norm(current.get(field))
     ]
     if diffs:
-        raise ValueError(
+        raise CheckpointMismatch(
             f"the {source} does not fit this env:\n  " + "\n  ".join(diffs)
             + "\nuse the task, synergy and state layout it was trained with"
         )

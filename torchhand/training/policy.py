@@ -10,7 +10,7 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from torchhand.training.agents import make_agent
-from torchhand.training.checkpoint import check_compatible, load_checkpoint, run_dir_of
+from torchhand.training.checkpoint import CheckpointMismatch, check_compatible, load_checkpoint, run_dir_of
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
 from torchhand.training.representation import make_representation
 from torchhand.training.evaluate import evaluate_policy, format_table, trained_vs_random, write_eval
@@ -28,13 +28,32 @@ def load_policy_into(payload: dict, agent, env, *, with_optimizers: bool) -> Non
     for name, module in agent.modules().items():
         if name not in payload["modules"] and not with_optimizers:
             continue  # a zoo policy has its actor only: the rest starts fresh (init_from=zoo:<name>)
-        module.load_state_dict(payload["modules"][name])
+        try:
+            module.load_state_dict(payload["modules"][name])
+        except RuntimeError as err:
+            if "size mismatch" not in str(err):
+                raise
+            meta = payload.get("meta", {})
+            saved = OmegaConf.create(meta["config"]).algo.get("hidden_sizes") if meta.get("config") else None
+            raise CheckpointMismatch(
+                f"the checkpoint's {name} network has other layer sizes than this run's "
+                f"(checkpoint: algo={meta.get('algo')!r}, hidden sizes {list(saved) if saved else 'unknown'}; "
+                f"this run: hidden sizes {list(agent.cfg.hidden_sizes)}); train with the algo it was "
+                f"trained with (algo={meta.get('algo')})"
+                + (f" or algo.hidden_sizes=[{','.join(map(str, saved))}]" if saved else "")
+            ) from err
     norm = obs_norm_of(env)
     if norm is not None and "obs_norm" in payload["modules"]:
         norm.load_state_dict(payload["modules"]["obs_norm"])
     if with_optimizers:
         for name, opt in agent.optimizers().items():
+            # the moments continue; the learning rate is the config's (torch's load_state_dict would
+            # bring back the checkpoint's, so a resume with algo.optimizer.lr=... changed nothing
+            # unless the rate is annealed, which sets it at every update)
+            rates = [group["lr"] for group in opt.param_groups]
             opt.load_state_dict(payload["optimizers"][name])
+            for group, lr in zip(opt.param_groups, rates):
+                group["lr"] = lr
 
 
 def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None = None):
