@@ -52,6 +52,33 @@ def test_ppo_tuned_composes_and_builds_an_agent_for_every_task_and_object(task, 
     assert thesis.algo.optimizer.lr == 3.0e-4 and thesis.algo.loss.entropy_coeff == 0.1 and thesis.algo.epochs == 10
 
 
+#: recipes.train's defaults per task (conf/train.yaml): the tuned recipe where it was measured better
+#: than the thesis's settings at the thesis's budget (explore), the thesis's elsewhere
+TRAIN_DEFAULTS = {
+    "lift": ("ppo", "adhoc", 32, True),  # the tuned recipe has not beaten the thesis's settings on every seed yet
+    "explore": ("ppo_tuned", "full20", 64, False),
+    "rotate": ("ppo", "adhoc", 32, True),
+    "stabilize": ("ppo", "adhoc", 32, True),
+}
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_recipes_train_defaults_to_the_tuned_recipe_where_it_was_measured_better(task):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        train = compose("train", overrides=["run_dir=/tmp/unused", f"task={task}"])
+        thesis = compose("config", overrides=["run_dir=/tmp/unused", f"task={task}"])
+        picked = compose("train", overrides=["run_dir=/tmp/unused", f"task={task}", "algo=sac", "synergy=human", "env.num_envs=8"])
+    assert (train.algo.name, train.synergy.name, train.env.num_envs, train.env.obs_norm) == TRAIN_DEFAULTS[task]
+    # the experiments' and the tuner's config keeps the thesis's settings for every task
+    assert (thesis.algo.name, thesis.synergy.name, thesis.env.num_envs, thesis.env.obs_norm) == ("ppo", "adhoc", 32, True)
+    # and what a user picks on the command line wins over either
+    assert (picked.algo.name, picked.synergy.name, picked.env.num_envs) == ("sac", "human", 8)
+    if train.algo.name == "ppo_tuned":
+        assert train.algo.epochs == 15 and train.algo.hidden_sizes == [512, 256]
+    else:
+        assert OmegaConf.to_container(train.algo) == OmegaConf.to_container(thesis.algo)
+
+
 @pytest.mark.parametrize("object", ALL_OBJECTS)
 @pytest.mark.parametrize("task", ALL_TASKS)
 def test_fm_on_builds_every_task_and_object(task, object):

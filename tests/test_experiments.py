@@ -127,6 +127,9 @@ def test_continuing_a_finished_or_interrupted_experiment(tmp_path):
     command = resume_command(None, Run(root / "explore" / "seed0"))
     assert "task=explore" in command and "seed=0" in command and "total_frames=" in command
     assert f"hydra.run.dir={root / 'explore' / 'seed0'}" in command and " run_dir=" not in command
+    # composed from conf/config.yaml (the thesis's settings), so resumed from it, not from
+    # recipes.train's conf/train.yaml, whose defaults are the tuned recipe
+    assert command.startswith("python -m recipes.train --config-name=config ")
     stamp = first.stat().st_mtime_ns
     experiment(tmp_path, "experiment=exp2_cube", "only=[explore,lift]")
     assert first.stat().st_mtime_ns == stamp  # the finished run was not redone

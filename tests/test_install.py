@@ -67,6 +67,7 @@ def test_installed_train_runs_from_an_empty_directory(installed, tmp_path):
     assert out.returncode == 0, out.stderr[-3000:]
     assert (work / "run" / "checkpoints" / "last.pt").is_file() and (work / "run" / "eval.json").is_file()
     assert "share of steps off the palm" in out.stdout
+    assert "config_name: train\n" in (work / "run" / ".hydra" / "hydra.yaml").read_text()  # conf/train.yaml, as recipes.train
     assert sorted(p.name for p in work.iterdir()) == ["run"]  # nothing else written into the working directory
     bad = subprocess.run([str(env_dir / "bin" / "torchhand-train"), "env.num_envs=0"], cwd=work, capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "env.num_envs=0: an integer >= 1" in bad.stderr and "Traceback" not in bad.stderr

@@ -118,7 +118,7 @@ def hydra_entry(job, config_path: str, config_name: str, job_name: str):
 #: (job, config package, primary config name) of each command; evaluate and render have primary
 #: configs of their own (with their own Hydra settings), in packages under torchhand.conf
 COMMANDS = {
-    "train": (run_train, PKG_CONF, "config"),
+    "train": (run_train, PKG_CONF, "train"),
     "evaluate": (run_evaluate, f"{PKG_CONF}.evaluate", "evaluate"),
     "render": (run_render, f"{PKG_CONF}.render", "render"),
     "experiment": (run_experiment_job, PKG_CONF, "config"),

@@ -317,7 +317,10 @@ def resume_command(cfg, run) -> str:
     kept = [o for o in overrides if not o.startswith(("resume=", "hydra.run.dir=", "run_dir=", "checkpoint="))]
     # the command this run was started with: the installed one, or the recipe in a clone
     prog = "torchhand-train" if Path(sys.argv[0]).name == "torchhand-train" else "python -m recipes.train"
-    return " ".join([prog, *kept, "resume=true", f"hydra.run.dir={run.dir}"])
+    # an experiment's run was composed from conf/config.yaml (the thesis's settings), not from
+    # recipes.train's conf/train.yaml (the tuned recipe's defaults): resume it from the same one
+    primary = ["--config-name=config"] if any(o.startswith("experiment=") for o in kept) else []
+    return " ".join([prog, *primary, *kept, "resume=true", f"hydra.run.dir={run.dir}"])
 
 
 def _checkpoint(cfg, run, agent, env, frames: int) -> str | None:
