@@ -265,3 +265,17 @@ def test_ray_launcher_multirun(tmp_path):
     run([sys.executable, "-m", "recipes.train", "-m", "hydra/launcher=ray", "seed=0,1", "task=lift", "debug=smoke",
          "total_frames=512", "eval_episodes=1", "logger=none", "torch_threads=1", f"hydra.sweep.dir={sweep}"], timeout=900)
     assert len(sorted(sweep.rglob("eval.json"))) == 2
+
+
+@pytest.mark.parametrize("config_name, flag", [("train", ""), ("config", "--config-name=config "), (None, "--config-name=config ")])
+def test_the_resume_command_names_the_primary_config_the_run_was_composed_from(tmp_path, config_name, flag):
+    """recipes.train composes conf/train.yaml; runs composed from conf/config.yaml (the experiments',
+    which record no hydra.yaml, and recipes.train's before conf/train.yaml) resume from that one."""
+    from torchhand.training.train import Run, resume_command
+
+    (tmp_path / ".hydra").mkdir()
+    (tmp_path / ".hydra" / "overrides.yaml").write_text("- task=explore\n- seed=2\n")
+    if config_name is not None:
+        (tmp_path / ".hydra" / "hydra.yaml").write_text(f"hydra:\n  job:\n    config_name: {config_name}\n")
+    command = resume_command(None, Run(tmp_path))
+    assert command == f"python -m recipes.train {flag}task=explore seed=2 resume=true hydra.run.dir={tmp_path}"

@@ -317,9 +317,12 @@ def resume_command(cfg, run) -> str:
     kept = [o for o in overrides if not o.startswith(("resume=", "hydra.run.dir=", "run_dir=", "checkpoint="))]
     # the command this run was started with: the installed one, or the recipe in a clone
     prog = "torchhand-train" if Path(sys.argv[0]).name == "torchhand-train" else "python -m recipes.train"
-    # an experiment's run was composed from conf/config.yaml (the thesis's settings), not from
-    # recipes.train's conf/train.yaml (the tuned recipe's defaults): resume it from the same one
-    primary = ["--config-name=config"] if any(o.startswith("experiment=") for o in kept) else []
+    # resume from the primary config the run was composed from: Hydra's record names it
+    # (hydra.yaml); an experiment's runs record only their overrides and were composed from
+    # conf/config.yaml (the thesis's settings), as were recipes.train's runs before conf/train.yaml
+    hydra_record = run.dir / ".hydra" / "hydra.yaml"
+    name = OmegaConf.load(hydra_record).hydra.job.get("config_name") if hydra_record.is_file() else "config"
+    primary = [] if name == "train" else [f"--config-name={name or 'config'}"]
     return " ".join([prog, *primary, *kept, "resume=true", f"hydra.run.dir={run.dir}"])
 
 
