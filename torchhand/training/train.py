@@ -81,7 +81,8 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Coll
         kwargs = {"auto_register_policy_transforms": common.pop("auto_register_policy_transforms")}
         return Collector(makers, policy, backend="ray", num_collectors=workers, sync=sync, collector_kwargs=kwargs, **common)
     # sync=false: TorchRL's asynchronous multi-process collector. Its workers keep stepping while
-    # this process updates, so collection and the update overlap (on 2 cores, one each) at the price
+    # this process updates, so collection and the update overlap (it pays only where cores are left
+    # over beside the rollout pool: on 2 cores it measured level, benchmarks/README.md) at the price
     # of stale weights: a batch is collected by the weights of one update or more before. PPO's loss
     # corrects for that through the log-probabilities stored at collection (the importance ratio),
     # as IMPALA-style learners do; how stale depends on timing, so runs do not repeat bit for bit.
