@@ -30,9 +30,14 @@ plan:
     lift_tuned_adhoc: [task=lift, algo=ppo_tuned, env.num_envs=64, env.obs_norm=false]
     # the thesis's settings (entropy 0.1, lr decay, ad hoc synergies) with the same 3x update rate
     lift_updates3x: [task=lift, algo.frames_per_batch=2048, algo.minibatch_size=256, algo.epochs=15]
+    # the thesis's networks, batches and lr decay on all 20 actuators without the entropy bonus
+    # (SB3's default): the peer comparison's setting (benchmarks/README.md), which rose to 0.65
+    # off the palm in training by 373k frames, faster than both the thesis's settings and the
+    # study's recipe, at the thesis settings' cost per frame (a third of ppo_tuned's updates)
+    lift_full20: [task=lift, synergy=full20, algo.loss.entropy_coeff=0.0]
     # the same recipe on explore, unchanged (the lift study's winner; is one set enough for both?)
     explore_tuned: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
     # the shaped rotate task with the same recipe (the zoo's rotate-cube)
     rotate_z_tuned: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [lift_tuned_adhoc, lift], [lift_updates3x, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
+  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [lift_tuned_adhoc, lift], [lift_updates3x, lift], [lift_full20, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []
