@@ -5,8 +5,14 @@
 plan:
   name: lift_objects
   kind: runs
-  description: "The tuned recipe on lift for the egg and the pen (exp2's lift_tuned on the other objects)."
+  description: "The tuned recipes and the thesis's settings on lift for the egg and the pen (exp2's lift, lift_tuned and lift_full20 on the other objects)."
   objects: [egg, pen]
   runs:
     lift_tuned: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
+    # the thesis's settings and exp2_cube's lift_full20 (the thesis's PPO on all 20 actuators
+    # without the entropy bonus) on the same objects: the README's main command lifts the egg, so
+    # a lift default chosen on the cube has to be measured there too
+    lift: [task=lift]
+    lift_full20: [task=lift, synergy=full20, algo.loss.entropy_coeff=0.0]
+  compare: [[lift_full20, lift], [lift_tuned, lift]]
   eval_objects: []
