@@ -124,6 +124,28 @@ def test_init_from_a_policy_of_other_layer_sizes_says_which_algo_to_use(trained,
     assert "other layer sizes" in out.stderr and "hidden sizes [256, 256]" in out.stderr and "algo.hidden_sizes=[256,256]" in out.stderr
 
 
+def test_a_resume_with_another_recipe_names_the_overrides_that_continue_the_run(trained, tmp_path):
+    """A resume composes its config afresh, so a changed default (recipes.train's per-task recipe)
+    would change the run under it, loudly (another action size) or silently (another entropy
+    bonus on the same networks, another normalization): it refuses, naming the overrides to pass."""
+    saved = load_checkpoint(trained / "checkpoints" / "last.pt")["meta"]
+    other_synergy = "human" if saved["synergy"] != "human" else "adhoc"
+    again = tmp_path / "resumed"
+    shutil.copytree(trained, again)
+    before = (again / "checkpoints" / "last.pt").read_bytes()
+    out = train_here(again, *SMOKE, "resume=true", "total_frames=3072", f"synergy={other_synergy}", "env.obs_norm=false",
+                     check=False)
+    assert out.returncode != 0 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    assert f"synergy={saved['synergy']}" in out.stderr and "env.obs_norm=true" in out.stderr, out.stderr[-2000:]
+    assert (again / "checkpoints" / "last.pt").read_bytes() == before  # nothing was written
+    # another algo config of the same networks (ppo_tuned's sizes set to the saved ones) is caught too
+    out = train_here(again, *SMOKE, "resume=true", "algo=ppo_tuned", "algo.hidden_sizes=[256,256]", check=False)
+    assert out.returncode != 0 and f"algo={saved['algo']}" in out.stderr, out.stderr[-2000:]
+    # the named overrides continue it
+    train_here(again, *SMOKE, "resume=true", "total_frames=3072", f"synergy={saved['synergy']}", "env.obs_norm=true")
+    assert load_checkpoint(again / "checkpoints" / "last.pt")["meta"]["frames"] == 3072
+
+
 # --- fm=on: what the actor and the critic read ------------------------------------------------
 def _compose(*overrides):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):

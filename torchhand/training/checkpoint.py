@@ -136,6 +136,36 @@ def check_compatible(saved: dict, current: dict, *, source: str = "checkpoint") 
         )
 
 
+def check_same_recipe(meta: dict, cfg) -> None:
+    """Raise :class:`CheckpointMismatch` when a resumed run would continue with another algorithm,
+    action space or observation normalization than its checkpoint was trained with.
+
+    A resume composes the config afresh from the files and the run's recorded overrides, so a
+    default that changed since the run started (recipes.train's per-task recipe, conf/train.yaml)
+    would otherwise change the run under it: sometimes loudly (another action size), sometimes not
+    at all (the same networks with another entropy bonus). The message names the overrides that
+    continue it as it was trained.
+    """
+    import yaml
+
+    saved_cfg = yaml.safe_load(meta["config"]) if isinstance(meta.get("config"), str) else (meta.get("config") or {})
+    saved = {
+        "algo": meta.get("algo"),
+        "synergy": meta.get("synergy"),
+        "env.obs_norm": (saved_cfg.get("env") or {}).get("obs_norm"),
+    }
+    now = {"algo": cfg.algo.name, "synergy": cfg.synergy.name, "env.obs_norm": cfg.env.get("obs_norm")}
+    diffs = [key for key, value in saved.items() if value is not None and value != now[key]]
+    if diffs:
+        was = " ".join(f"{key}={str(saved[key]).lower() if isinstance(saved[key], bool) else saved[key]}" for key in diffs)
+        raise CheckpointMismatch(
+            "the run to resume was trained with " + ", ".join(f"{key}={saved[key]!r}" for key in diffs)
+            + "; this config gives " + ", ".join(f"{key}={now[key]!r}" for key in diffs)
+            + " (a default may have changed since the run started: recipes.train's per-task recipe, "
+            "conf/train.yaml, docs/configs.md). To continue it as it was trained, add to the command:\n  " + was
+        )
+
+
 def _norm(value):
     if isinstance(value, (list, tuple)):
         return [_norm(v) for v in value]

@@ -22,7 +22,7 @@ from torchhand.data import TransitionWriter, transitions_from_batch
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
 from torchhand.training.agents import agent_kind, make_agent
-from torchhand.training.checkpoint import check_compatible, load_checkpoint, load_replay, save_checkpoint, save_replay
+from torchhand.training.checkpoint import check_compatible, check_same_recipe, load_checkpoint, load_replay, save_checkpoint, save_replay
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
 from torchhand.training.representation import make_representation
@@ -196,6 +196,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     agent = make_agent(cfg, env, *policy_keys(cfg), representation=representation)
     current = layout(env, task, representation)
     if payload:
+        check_same_recipe(payload["meta"], cfg)  # before the layout: it names the overrides to pass
         check_compatible(payload["meta"], current)
         load_policy_into(payload, agent, env, with_optimizers=True)
         torch.set_rng_state(payload["rng"]["torch"])
