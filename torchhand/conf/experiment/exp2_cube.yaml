@@ -35,9 +35,13 @@ plan:
     # off the palm in training by 373k frames, faster than both the thesis's settings and the
     # study's recipe, at the thesis settings' cost per frame (a third of ppo_tuned's updates)
     lift_full20: [task=lift, synergy=full20, algo.loss.entropy_coeff=0.0]
+    # the same with lift_tuned_drop's drop weight (-250, outweighs a whole episode on the palm): with
+    # all 20 actuators the egg can be thrown off the hand, which eq. 3.5's -10 pays (lift_full20 on the
+    # egg: 8-step training episodes by 100k frames)
+    lift_full20_drop: [task=lift, synergy=full20, algo.loss.entropy_coeff=0.0, task.options.weights.drop=-250.0]
     # the same recipe on explore, unchanged (the lift study's winner; is one set enough for both?)
     explore_tuned: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
     # the shaped rotate task with the same recipe (the zoo's rotate-cube)
     rotate_z_tuned: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [lift_tuned_adhoc, lift], [lift_updates3x, lift], [lift_full20, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
+  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [lift_tuned_adhoc, lift], [lift_updates3x, lift], [lift_full20, lift], [lift_full20_drop, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []

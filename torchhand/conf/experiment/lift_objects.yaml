@@ -14,5 +14,9 @@ plan:
     # a lift default chosen on the cube has to be measured there too
     lift: [task=lift]
     lift_full20: [task=lift, synergy=full20, algo.loss.entropy_coeff=0.0]
-  compare: [[lift_full20, lift], [lift_tuned, lift]]
+    # the same with lift_tuned_drop's drop weight (-250, outweighs a whole episode on the palm): with
+    # all 20 actuators the egg can be thrown off the hand, which eq. 3.5's -10 pays (lift_full20 on the
+    # egg: 8-step training episodes by 100k frames)
+    lift_full20_drop: [task=lift, synergy=full20, algo.loss.entropy_coeff=0.0, task.options.weights.drop=-250.0]
+  compare: [[lift_full20, lift], [lift_full20_drop, lift], [lift_tuned, lift]]
   eval_objects: []
