@@ -7,6 +7,7 @@ import shutil
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
@@ -127,16 +128,19 @@ def test_init_from_a_policy_of_other_layer_sizes_says_which_algo_to_use(trained,
 def test_a_resume_with_another_recipe_names_the_overrides_that_continue_the_run(trained, tmp_path):
     """A resume composes its config afresh, so a changed default (recipes.train's per-task recipe)
     would change the run under it, loudly (another action size) or silently (another entropy
-    bonus on the same networks, another normalization): it refuses, naming the overrides to pass."""
+    bonus on the same networks, another normalization or reward weight): it refuses, naming the
+    overrides to pass."""
     saved = load_checkpoint(trained / "checkpoints" / "last.pt")["meta"]
     other_synergy = "human" if saved["synergy"] != "human" else "adhoc"
     again = tmp_path / "resumed"
     shutil.copytree(trained, again)
     before = (again / "checkpoints" / "last.pt").read_bytes()
+    drop = OmegaConf.create(saved["config"]).task.options.weights.drop
     out = train_here(again, *SMOKE, "resume=true", "total_frames=3072", f"synergy={other_synergy}", "env.obs_norm=false",
-                     check=False)
+                     "task.options.weights.drop=-99", check=False)
     assert out.returncode != 0 and "Traceback" not in out.stderr, out.stderr[-2000:]
     assert f"synergy={saved['synergy']}" in out.stderr and "env.obs_norm=true" in out.stderr, out.stderr[-2000:]
+    assert f"task.options.weights.drop={drop}" in out.stderr, out.stderr[-2000:]
     assert (again / "checkpoints" / "last.pt").read_bytes() == before  # nothing was written
     # another algo config of the same networks (ppo_tuned's sizes set to the saved ones) is caught too
     out = train_here(again, *SMOKE, "resume=true", "algo=ppo_tuned", "algo.hidden_sizes=[256,256]", check=False)

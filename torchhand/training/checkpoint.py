@@ -138,13 +138,13 @@ def check_compatible(saved: dict, current: dict, *, source: str = "checkpoint") 
 
 def check_same_recipe(meta: dict, cfg) -> None:
     """Raise :class:`CheckpointMismatch` when a resumed run would continue with another algorithm,
-    action space or observation normalization than its checkpoint was trained with.
+    action space, observation normalization or reward weights than its checkpoint was trained with.
 
     A resume composes the config afresh from the files and the run's recorded overrides, so a
     default that changed since the run started (recipes.train's per-task recipe, conf/train.yaml)
     would otherwise change the run under it: sometimes loudly (another action size), sometimes not
-    at all (the same networks with another entropy bonus). The message names the overrides that
-    continue it as it was trained.
+    at all (the same networks with another entropy bonus, another reward weight). The message
+    names the overrides that continue it as it was trained.
     """
     import yaml
 
@@ -155,6 +155,12 @@ def check_same_recipe(meta: dict, cfg) -> None:
         "env.obs_norm": (saved_cfg.get("env") or {}).get("obs_norm"),
     }
     now = {"algo": cfg.algo.name, "synergy": cfg.synergy.name, "env.obs_norm": cfg.env.get("obs_norm")}
+    # the reward's weights: a resume that changed one would train another objective under the same run
+    saved_weights = ((saved_cfg.get("task") or {}).get("options") or {}).get("weights") or {}
+    now_weights = cfg.task.get("options", {}).get("weights", {}) if "task" in cfg else {}
+    for key, value in saved_weights.items():
+        saved[f"task.options.weights.{key}"] = value
+        now[f"task.options.weights.{key}"] = now_weights.get(key)
     diffs = [key for key, value in saved.items() if value is not None and value != now[key]]
     if diffs:
         was = " ".join(f"{key}={str(saved[key]).lower() if isinstance(saved[key], bool) else saved[key]}" for key in diffs)
