@@ -53,30 +53,42 @@ def test_ppo_tuned_composes_and_builds_an_agent_for_every_task_and_object(task, 
 
 
 #: recipes.train's defaults per task (conf/train.yaml): the tuned recipe where it was measured better
-#: than the thesis's settings at the thesis's budget (explore), the thesis's elsewhere
+#: than the thesis's settings at the thesis's budget, seed for seed (explore, lift), the thesis's
+#: elsewhere. Each is the experiment run that measured it: the default must be that run's settings.
 TRAIN_DEFAULTS = {
-    "lift": ("ppo", "adhoc", 32, True),  # the tuned recipe has not beaten the thesis's settings on every seed yet
-    "explore": ("ppo_tuned", "full20", 64, False),
-    "rotate": ("ppo", "adhoc", 32, True),
-    "stabilize": ("ppo", "adhoc", 32, True),
+    "lift": ("exp2_cube", "lift_full20_drop", ("ppo_tuned_lift", "full20", 32, True)),
+    "explore": ("exp2_cube", "explore_tuned", ("ppo_tuned", "full20", 64, False)),
+    "rotate": (None, None, ("ppo", "adhoc", 32, True)),
+    "stabilize": (None, None, ("ppo", "adhoc", 32, True)),
 }
+
+
+def _without_names(algo):
+    return {k: v for k, v in OmegaConf.to_container(algo).items() if k not in ("name", "agent")}
 
 
 @pytest.mark.parametrize("task", ALL_TASKS)
 def test_recipes_train_defaults_to_the_tuned_recipe_where_it_was_measured_better(task):
+    experiment, run, expected = TRAIN_DEFAULTS[task]
+    measured = OmegaConf.load(Path(CONF) / "experiment" / f"{experiment}.yaml").plan.runs[run] if run else [f"task={task}"]
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         train = compose("train", overrides=["run_dir=/tmp/unused", f"task={task}"])
         thesis = compose("config", overrides=["run_dir=/tmp/unused", f"task={task}"])
-        picked = compose("train", overrides=["run_dir=/tmp/unused", f"task={task}", "algo=sac", "synergy=human", "env.num_envs=8"])
-    assert (train.algo.name, train.synergy.name, train.env.num_envs, train.env.obs_norm) == TRAIN_DEFAULTS[task]
+        run_cfg = compose("config", overrides=["run_dir=/tmp/unused", *measured])
+        picked = compose("train", overrides=["run_dir=/tmp/unused", f"task={task}", "algo=sac", "synergy=human",
+                                             "env.num_envs=8", "task.options.weights.drop=-5"])
+    assert (train.algo.name, train.synergy.name, train.env.num_envs, train.env.obs_norm) == expected
+    # the default is the measured run's recipe: its algo values, action space, hands and reward
+    assert _without_names(train.algo) == _without_names(run_cfg.algo)
+    assert OmegaConf.to_container(train.synergy) == OmegaConf.to_container(run_cfg.synergy)
+    assert OmegaConf.to_container(train.env) == OmegaConf.to_container(run_cfg.env)
+    assert OmegaConf.to_container(train.task) == OmegaConf.to_container(run_cfg.task)
     # the experiments' and the tuner's config keeps the thesis's settings for every task
     assert (thesis.algo.name, thesis.synergy.name, thesis.env.num_envs, thesis.env.obs_norm) == ("ppo", "adhoc", 32, True)
+    assert thesis.task.options.weights.drop in (-10.0, -20.0)  # eq. 3.5's and stabilize's
     # and what a user picks on the command line wins over either
     assert (picked.algo.name, picked.synergy.name, picked.env.num_envs) == ("sac", "human", 8)
-    if train.algo.name == "ppo_tuned":
-        assert train.algo.epochs == 15 and train.algo.hidden_sizes == [512, 256]
-    else:
-        assert OmegaConf.to_container(train.algo) == OmegaConf.to_container(thesis.algo)
+    assert picked.task.options.weights.drop == -5
 
 
 @pytest.mark.parametrize("object", ALL_OBJECTS)

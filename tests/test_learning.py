@@ -25,7 +25,8 @@ import torch
 from conftest import train_here
 from torchhand.training import load_checkpoint
 
-COMMON = ["task=lift", "object=egg", "env=default", "debug=smoke", "eval_episodes=64", "logger=none", "torch_threads=1", "seed=0"]
+# the thesis's action space and reward whatever recipes.train's lift default is (conf/train.yaml)
+COMMON = ["task=lift", "object=egg", "env=default", "synergy=adhoc", "task.options.weights.drop=-10.0", "debug=smoke", "eval_episodes=64", "logger=none", "torch_threads=1", "seed=0"]
 PPO = [*COMMON, "algo=ppo", "total_frames=49152", "checkpoint_every=24576", "algo.optimizer.lr=3e-3",
        "algo.loss.entropy_coeff=0", "algo.minibatch_size=256"]
 SAC = [*COMMON, "algo=sac", "total_frames=24576", "checkpoint_every=12288", "algo.init_random_frames=2048",

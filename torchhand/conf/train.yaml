@@ -7,6 +7,7 @@
 # The experiments and recipes.tune compose conf/config.yaml: they reproduce the thesis as it was.
 defaults:
   - config
+  - optional task_recipe: ${task}   # a task's reward setting where its recipe needs one (lift)
   - override algo: recipe_${task}
   - override synergy: recipe_${task}
   - override env: recipe_${task}

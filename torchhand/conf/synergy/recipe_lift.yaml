@@ -1,4 +1,4 @@
-# recipes.train's default for lift (conf/train.yaml): the thesis's ad hoc synergies (algo/recipe_lift.yaml says why)
+# recipes.train's default for lift (conf/train.yaml): all 20 actuators (algo/recipe_lift.yaml says why)
 defaults:
-  - adhoc
+  - full20
   - _self_
