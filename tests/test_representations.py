@@ -258,7 +258,9 @@ def test_the_replay_buffer_keeps_what_both_losses_read(algo, mode):
 def test_every_trainable_mode_checkpoints_resumes_and_evaluates(mode, tmp_path):
     from torchhand.training.policy import load_policy
 
-    smoke = ["task=lift", "object=egg", "debug=smoke", "eval_episodes=2", "algo.frames_per_batch=512", "fm=on", f"fm.mode={mode}"]
+    # synergy pinned: recipes.train's lift default (full20) and _agent's conf/config.yaml (adhoc) differ
+    smoke = ["task=lift", "object=egg", "synergy=adhoc", "debug=smoke", "eval_episodes=2", "algo.frames_per_batch=512", "fm=on",
+             f"fm.mode={mode}"]
     train_here(tmp_path, *smoke, "total_frames=1024")
     saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert saved["meta"]["fm_mode"] == mode
