@@ -157,7 +157,7 @@ def check_same_recipe(meta: dict, cfg) -> None:
     now = {"algo": cfg.algo.name, "synergy": cfg.synergy.name, "env.obs_norm": cfg.env.get("obs_norm")}
     # the reward's weights: a resume that changed one would train another objective under the same run
     saved_weights = ((saved_cfg.get("task") or {}).get("options") or {}).get("weights") or {}
-    now_weights = cfg.task.get("options", {}).get("weights", {}) if "task" in cfg else {}
+    now_weights = cfg.task.get("options", {}).get("weights", {})
     for key, value in saved_weights.items():
         saved[f"task.options.weights.{key}"] = value
         now[f"task.options.weights.{key}"] = now_weights.get(key)

@@ -190,13 +190,14 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
 
     payload = load_checkpoint(resume_from) if resume_from else None
     frames = start_frames = int(payload["meta"]["frames"]) if payload else 0
+    if payload:  # before anything is built: a refused resume costs nothing and names the overrides to pass
+        check_same_recipe(payload["meta"], cfg)
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
     env = env_from_cfg(cfg, seed=cfg.seed + frames)
     representation = make_representation(cfg, env)  # fm.mode finetune/auxiliary/self_predictive
     agent = make_agent(cfg, env, *policy_keys(cfg), representation=representation)
     current = layout(env, task, representation)
     if payload:
-        check_same_recipe(payload["meta"], cfg)  # before the layout: it names the overrides to pass
         check_compatible(payload["meta"], current)
         load_policy_into(payload, agent, env, with_optimizers=True)
         torch.set_rng_state(payload["rng"]["torch"])
