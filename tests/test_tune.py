@@ -3,9 +3,11 @@ killed process resumes, and bad search spaces refused before the first trial."""
 
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
+from contextlib import closing
 
 import optuna
 import pytest
@@ -27,22 +29,31 @@ def trials(tune_dir, name="smoke"):
     return optuna.load_study(study_name=name, storage=storage).get_trials(deepcopy=False)
 
 
+def trial_states_read_only(db):
+    """The trials' states, read with plain sqlite3 in read-only mode: ``optuna.load_study`` would
+    write (it creates the schema of a database it finds incomplete) into the database the study
+    process is creating."""
+    try:
+        with closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)) as con:
+            return [row[0] for row in con.execute("SELECT state FROM trials")]
+    except sqlite3.Error:  # not there yet, or its schema not yet complete
+        return []
+
+
 def test_a_killed_study_resumes_to_its_trial_count_in_the_same_database(tmp_path):
     cmd = [sys.executable, "-m", "recipes.tune", "tune=smoke", f"tune_dir={tmp_path}", f"hydra.run.dir={tmp_path / 'h'}"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = tmp_path / "first.log"
+    with open(log, "w") as out:
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
     db = tmp_path / "smoke" / "study.db"
     deadline = time.time() + 600
     # kill during trial 1: trial 0 complete, trial 1 running
     while time.time() < deadline and proc.poll() is None:
-        if db.exists():
-            try:
-                states = [t.state for t in trials(tmp_path)]
-            except Exception:  # the database is being created
-                states = []
-            if states.count(TrialState.COMPLETE) == 1 and TrialState.RUNNING in states:
-                break
+        states = trial_states_read_only(db)
+        if states.count("COMPLETE") == 1 and "RUNNING" in states:
+            break
         time.sleep(0.2)
-    assert proc.poll() is None, "the study ended before the kill"
+    assert proc.poll() is None, f"the study ended before the kill:\n{log.read_text()[-3000:]}"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     out = run_here("tune", *cmd[3:])  # the resuming process need not be a fresh one
@@ -54,6 +65,30 @@ def test_a_killed_study_resumes_to_its_trial_count_in_the_same_database(tmp_path
     assert "algo" in best and set(best["algo"]) == {"optimizer", "epochs"}
     assert (tmp_path / "smoke" / "history.png").stat().st_size > 1000
     assert (tmp_path / "smoke" / "top_trials.md").read_text().count("\n| ") >= 2
+
+
+OPEN_AT = """
+import sys, time
+import optuna
+from torchhand.experiments.tune import open_storage
+time.sleep(max(0.0, float(sys.argv[1]) - time.time()))
+optuna.create_study(study_name="s", storage=open_storage(sys.argv[2]), load_if_exists=True)
+"""
+
+
+def test_workers_that_open_a_new_study_at_the_same_moment_all_join_it(tmp_path):
+    """Optuna's schema creation races: of two processes opening a new SQLite study together, one
+    failed in 8 of 20 tries before open_storage retried. Here 4 workers, 3 times, all must join."""
+    for round_ in range(3):
+        db = tmp_path / f"r{round_}" / "study.db"
+        db.parent.mkdir()
+        start = time.time() + 6  # after every worker's imports
+        procs = [subprocess.Popen([sys.executable, "-c", OPEN_AT, str(start), str(db)], cwd=ROOT,
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for _ in range(4)]
+        for p in procs:
+            out, _ = p.communicate(timeout=120)
+            assert p.returncode == 0, out[-2000:]
+        assert len(optuna.get_all_study_summaries(f"sqlite:///{db}")) == 1
 
 
 def test_pruned_trials_stop_early_and_count(tmp_path):

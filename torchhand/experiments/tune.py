@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import socket
+import time
 from pathlib import Path
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
@@ -178,6 +179,28 @@ def make_pruner(spec: DictConfig):
     raise SearchSpaceError(f"tune.pruner.type={kind!r}; choose one of {PRUNERS}")
 
 
+def open_storage(db: Path, attempts: int = 30):
+    """Optuna's SQLite storage of ``db``, created if it is new.
+
+    Two processes that open a new database at the same moment race in Optuna's schema creation: its
+    ``create_all`` checks for a table and then creates it, and both insert the schema version, so
+    one of them fails with ``table already exists`` or a UNIQUE constraint (measured: 8 of 20 pairs).
+    The schema is complete once one of them has won, so the loser opens it again. Without this, the
+    second of two workers started together for one study (docs/tuning.md) dies at its start.
+    """
+    import optuna
+    from sqlalchemy.exc import SQLAlchemyError
+
+    url = f"sqlite:///{Path(db).resolve()}"
+    for attempt in range(attempts):
+        try:
+            return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 60}})
+        except (SQLAlchemyError, optuna.exceptions.StorageInternalError):
+            if attempt == attempts - 1:
+                raise
+            time.sleep(0.05 * (attempt + 1))
+
+
 def load_study(cfg: DictConfig):
     """The study of ``cfg.tune`` in ``<tune_dir>/<name>/study.db``, created or resumed."""
     import optuna
@@ -185,8 +208,7 @@ def load_study(cfg: DictConfig):
     root = study_dir(cfg)
     root.mkdir(parents=True, exist_ok=True)
     pruner = make_pruner(cfg.tune.pruner)
-    storage = optuna.storages.RDBStorage(f"sqlite:///{(root / 'study.db').resolve()}",
-                                         engine_kwargs={"connect_args": {"timeout": 60}})
+    storage = open_storage(root / "study.db")
     return optuna.create_study(
         study_name=cfg.tune.name, storage=storage, direction=cfg.tune.direction, load_if_exists=True,
         sampler=optuna.samplers.TPESampler(seed=int(cfg.tune.seed) + os.getpid() % 1000), pruner=pruner,
