@@ -6,6 +6,7 @@ import signal
 import sqlite3
 import subprocess
 import sys
+import threading
 import time
 from contextlib import closing
 
@@ -16,7 +17,7 @@ from hydra import compose, initialize_config_dir
 from optuna.trial import TrialState
 
 from conftest import ROOT, run_here
-from torchhand.experiments.tune import SearchSpaceError, run_study, validate_space
+from torchhand.experiments.tune import SearchSpaceError, open_storage, run_study, validate_space
 
 
 def compose_tune(*overrides):
@@ -67,27 +68,29 @@ def test_a_killed_study_resumes_to_its_trial_count_in_the_same_database(tmp_path
     assert (tmp_path / "smoke" / "top_trials.md").read_text().count("\n| ") >= 2
 
 
-OPEN_AT = """
-import sys, time
-import optuna
-from torchhand.experiments.tune import open_storage
-time.sleep(max(0.0, float(sys.argv[1]) - time.time()))
-optuna.create_study(study_name="s", storage=open_storage(sys.argv[2]), load_if_exists=True)
-"""
-
-
 def test_workers_that_open_a_new_study_at_the_same_moment_all_join_it(tmp_path):
     """Optuna's schema creation races: of two processes opening a new SQLite study together, one
-    failed in 8 of 20 tries before open_storage retried. Here 4 workers, 3 times, all must join."""
+    failed in 8 of 20 tries before open_storage retried. The race is between database connections,
+    so threads (each its own storage and connection) released together by a barrier reproduce it
+    without the cost of 4 interpreters: without the retry every round here fails."""
     for round_ in range(3):
         db = tmp_path / f"r{round_}" / "study.db"
         db.parent.mkdir()
-        start = time.time() + 6  # after every worker's imports
-        procs = [subprocess.Popen([sys.executable, "-c", OPEN_AT, str(start), str(db)], cwd=ROOT,
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for _ in range(4)]
-        for p in procs:
-            out, _ = p.communicate(timeout=120)
-            assert p.returncode == 0, out[-2000:]
+        barrier, errors = threading.Barrier(4), []
+
+        def join():
+            barrier.wait()
+            try:
+                optuna.create_study(study_name="s", storage=open_storage(db), load_if_exists=True)
+            except Exception as e:  # noqa: BLE001 - reported below with its message
+                errors.append(repr(e)[:300])
+
+        workers = [threading.Thread(target=join) for _ in range(4)]
+        for w in workers:
+            w.start()
+        for w in workers:
+            w.join(timeout=120)
+        assert not errors, errors
         assert len(optuna.get_all_study_summaries(f"sqlite:///{db}")) == 1
 
 
