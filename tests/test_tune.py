@@ -13,10 +13,10 @@ from contextlib import closing
 import optuna
 import pytest
 import yaml
+from conftest import ROOT, run_here
 from hydra import compose, initialize_config_dir
 from optuna.trial import TrialState
 
-from conftest import ROOT, run_here
 from torchhand.experiments.tune import SearchSpaceError, open_storage, run_study, validate_space
 
 
@@ -78,7 +78,7 @@ def test_workers_that_open_a_new_study_at_the_same_moment_all_join_it(tmp_path):
         db.parent.mkdir()
         barrier, errors = threading.Barrier(4), []
 
-        def join():
+        def join(barrier=barrier, db=db, errors=errors):
             barrier.wait()
             try:
                 optuna.create_study(study_name="s", storage=open_storage(db), load_if_exists=True)
