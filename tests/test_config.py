@@ -8,7 +8,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import get_method
 from omegaconf import OmegaConf
 
-from conftest import ALL_OBJECTS, ALL_SYNERGIES, ALL_TASKS
+from conftest import ALL_OBJECTS, ALL_SYNERGIES, ALL_TASKS, ROOT
 from torchhand import keys
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg
@@ -110,7 +110,7 @@ def _target_nodes(node, path=""):
             yield from _target_nodes(v, f"{path}.{k}" if path else k)
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac", "ppo_tuned"])
+@pytest.mark.parametrize("algo", sorted(p.stem for p in (ROOT / "conf" / "algo").glob("*.yaml")))
 def test_target_nodes_match_constructor_signatures(algo):
     cfg = OmegaConf.to_container(make_cfg(f"algo={algo}"), resolve=True)
     nodes = list(_target_nodes(cfg))

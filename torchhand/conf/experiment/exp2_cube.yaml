@@ -41,7 +41,10 @@ plan:
     lift_full20_drop: [task=lift, synergy=full20, algo.loss.entropy_coeff=0.0, task.options.weights.drop=-250.0]
     # the same recipe on explore, unchanged (the lift study's winner; is one set enough for both?)
     explore_tuned: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
+    # the explore study's winner (conf/tune/explore_cube.yaml, trial 10: 11.14 orientations at 80k
+    # frames) at the thesis's budget: conf/algo/ppo_tuned_explore.yaml and the settings it chose
+    explore_study: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true]
     # the shaped rotate task with the same recipe (the zoo's rotate-cube)
     rotate_z_tuned: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [lift_tuned_adhoc, lift], [lift_updates3x, lift], [lift_full20, lift], [lift_full20_drop, lift], [explore_tuned, explore], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
+  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [lift_tuned_adhoc, lift], [lift_updates3x, lift], [lift_full20, lift], [lift_full20_drop, lift], [explore_tuned, explore], [explore_study, explore], [explore_study, explore_tuned], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []

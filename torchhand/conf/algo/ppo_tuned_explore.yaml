@@ -1,0 +1,27 @@
+# The tuned recipe's explore entry: the best trial of the explore/cube study (conf/tune/explore_cube.yaml:
+# 11 trials of 80k frames, 5 complete and 6 pruned; docs/tuning.md, docs/results.md "Tuning"). Its
+# trial 10 found 11.14 distinct orientations per episode at 80k frames over 64 episodes, where the
+# thesis's settings find 6.35 at 150k and 11.88 at the full 1.5M. The study also chose
+# synergy=full20, env.num_envs=16 and env.obs_norm=true: pass them with it (exp2_cube's explore_study).
+# Unlike ppo_tuned (the lift study's winner) it keeps the thesis's 2 x 256 networks and 4096-frame
+# batches, and takes larger steps: a constant learning rate of 1.4e-3, 12 epochs of 1024-frame
+# minibatches, a short horizon (gamma 0.955, lambda 0.865) and almost no entropy bonus.
+defaults:
+  - ppo
+  - _self_
+
+name: ppo_tuned_explore
+agent: ppo
+hidden_sizes: [256, 256]
+frames_per_batch: 4096
+minibatch_size: 1024
+epochs: 12
+anneal_lr: false
+gae:
+  gamma: 0.9553561559448216
+  lmbda: 0.8645971470889373
+loss:
+  clip_epsilon: 0.2551395405683199
+  entropy_coeff: 0.00010125230925488044
+optimizer:
+  lr: 0.0013844561196042168
