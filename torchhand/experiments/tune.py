@@ -257,7 +257,10 @@ def run_study(cfg: DictConfig) -> Path:
 
         def report(frames: int, value: float) -> None:
             trial.report(value, step=frames)
-            if trial.should_prune():
+            # The last evaluation comes at the end of the budget: pruning there would throw away
+            # a finished trial's objective (the sampler learns from complete trials' values; in
+            # the first explore study 2 of 11 trials ran their whole 80k frames and were pruned).
+            if frames < int(run_cfg.total_frames) and trial.should_prune():
                 raise optuna.TrialPruned(f"pruned at {frames} frames ({value:.4g})")
 
         return float(train(run_cfg, on_eval=report)[metric])
