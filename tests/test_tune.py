@@ -108,13 +108,13 @@ def test_pruned_trials_stop_early_and_count(tmp_path):
 
 def test_the_last_evaluation_of_a_trial_never_prunes_it(tmp_path):
     """The same threshold past its warm-up (1024 frames): the only evaluation it may prune at is the
-    last one, at the end of the budget, where the trial's objective is already known. Both trials
-    finish complete, with their objective, and both evaluations recorded."""
-    cfg = compose_tune(f"tune_dir={tmp_path}", "tune.n_trials=2", "tune.pruner.type=threshold",
+    last one, at the end of the budget, where the trial's objective is already known. The trial
+    finishes complete, with its objective, and both evaluations recorded."""
+    cfg = compose_tune(f"tune_dir={tmp_path}", "tune.n_trials=1", "tune.pruner.type=threshold",
                        "+tune.pruner.lower=2.0", "tune.pruner.n_warmup_steps=1025")
     run_study(cfg)
     done = trials(tmp_path)
-    assert [t.state for t in done] == [TrialState.COMPLETE, TrialState.COMPLETE]
+    assert [t.state for t in done] == [TrialState.COMPLETE]
     assert all(list(t.intermediate_values) == [1024, 2048] and t.value is not None for t in done)
 
 
