@@ -57,7 +57,7 @@ def test_ppo_tuned_composes_and_builds_an_agent_for_every_task_and_object(task, 
 #: elsewhere. Each is the experiment run that measured it: the default must be that run's settings.
 TRAIN_DEFAULTS = {
     "lift": ("exp2_cube", "lift_full20_drop", ("ppo_tuned_lift", "full20", 32, True)),
-    "explore": ("exp2_cube", "explore_tuned", ("ppo_tuned", "full20", 64, False)),
+    "explore": ("exp2_cube", "explore_study", ("ppo_tuned_explore", "full20", 16, True)),
     "rotate": (None, None, ("ppo", "adhoc", 32, True)),
     "stabilize": (None, None, ("ppo", "adhoc", 32, True)),
 }

@@ -1,10 +1,10 @@
 # recipes.train's primary config (torchhand-train too): conf/config.yaml with the tuned recipe
 # where it was measured better than the thesis's settings at the thesis's budget, seed for seed
-# (explore on the cube, docs/results.md "Tuning"), the thesis's settings elsewhere (lift: better on
-# one seed of two; rotate: worse). Each task's choice is a `recipe_<task>` entry of the algo, synergy
-# and env groups, so a group picked on the command line (algo=ppo, synergy=human, env.num_envs=8)
-# still wins. When a tuned lift recipe beats them on every seed, algo/recipe_lift.yaml names it.
-# The experiments and recipes.tune compose conf/config.yaml: they reproduce the thesis as it was.
+# (explore and lift on the cube, lift on the egg; docs/results.md "Tuning"), the thesis's settings
+# elsewhere (rotate: the tuned recipe did worse). Each task's choice is a `recipe_<task>` entry of
+# the algo, synergy and env groups, so a group picked on the command line (algo=ppo, synergy=human,
+# env.num_envs=8) still wins. The experiments and recipes.tune compose conf/config.yaml: they
+# reproduce the thesis as it was.
 defaults:
   - config
   - optional task_recipe: ${task}   # a task's reward setting where its recipe needs one (lift)

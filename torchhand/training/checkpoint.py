@@ -138,7 +138,8 @@ def check_compatible(saved: dict, current: dict, *, source: str = "checkpoint") 
 
 def check_same_recipe(meta: dict, cfg) -> None:
     """Raise :class:`CheckpointMismatch` when a resumed run would continue with another algorithm,
-    action space, observation normalization or reward weights than its checkpoint was trained with.
+    action space, observation normalization, number of hands or reward weights than its checkpoint
+    was trained with.
 
     A resume composes the config afresh from the files and the run's recorded overrides, so a
     default that changed since the run started (recipes.train's per-task recipe, conf/train.yaml)
@@ -153,8 +154,11 @@ def check_same_recipe(meta: dict, cfg) -> None:
         "algo": meta.get("algo"),
         "synergy": meta.get("synergy"),
         "env.obs_norm": (saved_cfg.get("env") or {}).get("obs_norm"),
+        # the hands per batch: a recipe setting too (the explore study chose 16, ppo_tuned's 64)
+        "env.num_envs": (saved_cfg.get("env") or {}).get("num_envs"),
     }
-    now = {"algo": cfg.algo.name, "synergy": cfg.synergy.name, "env.obs_norm": cfg.env.get("obs_norm")}
+    now = {"algo": cfg.algo.name, "synergy": cfg.synergy.name, "env.obs_norm": cfg.env.get("obs_norm"),
+           "env.num_envs": cfg.env.get("num_envs")}
     # the reward's weights: a resume that changed one would train another objective under the same run
     saved_weights = ((saved_cfg.get("task") or {}).get("options") or {}).get("weights") or {}
     now_weights = cfg.task.get("options", {}).get("weights", {})

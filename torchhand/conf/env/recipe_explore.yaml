@@ -1,7 +1,7 @@
-# recipes.train's default for explore (conf/train.yaml): the tuned recipe's 64 hands, no observation normalization
+# recipes.train's default for explore (conf/train.yaml): the explore study's 16 hands, with observation normalization
 defaults:
   - default
   - _self_
 
-num_envs: 64
-obs_norm: false
+num_envs: 16
+obs_norm: true
