@@ -33,9 +33,9 @@ def test_every_entry_loads_small_and_acts_in_its_env(name):
 
 
 def test_lift_cube_beats_the_random_policy():
-    """10 episodes, fixed seed. Recorded over 1000 episodes: 0.723 +- 0.181 off the palm against
-    0.035 +- 0.071 for the random policy; the mean of 10 episodes has a standard error of ~0.06, so
-    a margin of 0.3 is 6 standard errors inside the recorded gap of 0.69."""
+    """10 episodes, fixed seed. Recorded over 1000 episodes: 0.761 +- 0.185 off the palm against
+    0.037 +- 0.078 for the random policy; the mean of 10 episodes has a standard error of ~0.06, so
+    a margin of 0.3 is 7 standard errors inside the recorded gap of 0.72."""
     env, policy, _ = load_policy("zoo:lift-cube", seed=123, episodes=10)
     trained = evaluate_policy(env, policy, 10, "lift")["metric"]["mean"]
     torch.manual_seed(0)
