@@ -259,7 +259,7 @@ def run_study(cfg: DictConfig) -> Path:
             trial.report(value, step=frames)
             # The last evaluation comes at the end of the budget: pruning there would throw away
             # a finished trial's objective (the sampler learns from complete trials' values; in
-            # the first explore study 2 of 11 trials ran their whole 80k frames and were pruned).
+            # the first explore study 3 of 11 trials ran their whole 80k frames and were pruned).
             if frames < int(run_cfg.total_frames) and trial.should_prune():
                 raise optuna.TrialPruned(f"pruned at {frames} frames ({value:.4g})")
 

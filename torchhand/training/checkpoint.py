@@ -150,12 +150,13 @@ def check_same_recipe(meta: dict, cfg) -> None:
     import yaml
 
     saved_cfg = yaml.safe_load(meta["config"]) if isinstance(meta.get("config"), str) else (meta.get("config") or {})
+    saved_env = saved_cfg.get("env") or {}
     saved = {
         "algo": meta.get("algo"),
         "synergy": meta.get("synergy"),
-        "env.obs_norm": (saved_cfg.get("env") or {}).get("obs_norm"),
+        "env.obs_norm": saved_env.get("obs_norm"),
         # the hands per batch: a recipe setting too (the explore study chose 16, ppo_tuned's 64)
-        "env.num_envs": (saved_cfg.get("env") or {}).get("num_envs"),
+        "env.num_envs": saved_env.get("num_envs"),
     }
     now = {"algo": cfg.algo.name, "synergy": cfg.synergy.name, "env.obs_norm": cfg.env.get("obs_norm"),
            "env.num_envs": cfg.env.get("num_envs")}
