@@ -58,7 +58,7 @@ def test_paper_and_short_budgets_follow_the_thesis(tmp_path):
     paper = plan_jobs(compose_exp("experiment=exp2_cube", "seeds=1"), ["experiment=exp2_cube"])
     assert {j.run: j.frames for j in paper} == {"explore": 1_500_000, "rotate_z": 800_000, "rotate_x": 800_000,
                                                "rotate_z_shaped": 800_000, "lift": 700_000, "lift_tuned": 700_000, "lift_tuned_anneal": 700_000, "lift_tuned_drop": 700_000, "lift_tuned_adhoc": 700_000, "lift_updates3x": 700_000, "lift_full20": 700_000, "lift_full20_drop": 700_000,
-                                               "explore_tuned": 1_500_000, "explore_study": 1_500_000, "rotate_z_tuned": 800_000}
+                                               "explore_tuned": 1_500_000, "explore_study": 1_500_000, "rotate_z_tuned": 800_000, "rotate_z_explore": 800_000}
     short = plan_jobs(compose_exp("experiment=exp3_curriculum", "budget=short", "seeds=1"), ["experiment=exp3_curriculum"])
     assert {j.frames for j in short} == {20_000}
     with pytest.raises(ValueError, match="only=\\['walk'\\]"):

@@ -46,5 +46,9 @@ plan:
     explore_study: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true]
     # the shaped rotate task with the same recipe (the zoo's rotate-cube)
     rotate_z_tuned: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [lift_tuned_adhoc, lift], [lift_updates3x, lift], [lift_full20, lift], [lift_full20_drop, lift], [explore_tuned, explore], [explore_study, explore], [explore_study, explore_tuned], [rotate_z_tuned, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
+    # the shaped rotate task with the explore study's recipe: the lift study's recipe (rotate_z_tuned)
+    # dropped the cube and did worse than the thesis's settings; explore, like rotate, is about
+    # turning the cube in the hand, so its recipe is the next candidate for rotate's default
+    rotate_z_explore: [task=rotate, task.options.axis=z, task.options.weights.progress=10.0, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true]
+  compare: [[lift_tuned, lift], [lift_tuned_anneal, lift], [lift_tuned_drop, lift], [lift_tuned_adhoc, lift], [lift_updates3x, lift], [lift_full20, lift], [lift_full20_drop, lift], [explore_tuned, explore], [explore_study, explore], [explore_study, explore_tuned], [rotate_z_tuned, rotate_z_shaped], [rotate_z_explore, rotate_z_shaped]]   # probability of improvement, seed for seed (report.md)
   eval_objects: []
