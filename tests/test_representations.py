@@ -294,7 +294,8 @@ def test_exp7_plans_every_representation_on_every_task_and_object():
     for job in jobs:
         task, variant = job.run.split("_", 1)[0], job.run.split("_", 1)[1].rsplit("_", 1)[0]
         assert f"task={task}" in job.overrides and variant in variants, job.run
-        assert "algo=ppo_tuned" in job.overrides  # the tuned recipe
+        # the tuned recipe of each task: the explore study's on explore, the lift study's on lift
+        assert {"explore": "algo=ppo_tuned_explore", "lift": "algo=ppo_tuned"}[task] in job.overrides, job.run
         mode = variants[variant]
         assert ("fm=on" in job.overrides) == (mode is not None), job.run
         if mode:

@@ -3,7 +3,11 @@
 # Raw state against the forward model's code, frozen (the thesis), fine-tuned by the RL loss,
 # trained with the forward-model loss beside it (auxiliary, the thesis's outlook) and with a
 # self-predictive latent loss (BYOL/SPR style), on explore and lift for every object, all with the
-# tuned recipe (conf/algo/ppo_tuned.yaml and the settings its study chose). docs/representations.md.
+# tuned recipes: explore with the explore study's (conf/algo/ppo_tuned_explore.yaml, recipes.train's
+# explore default; three times the frames per second of the lift study's ppo_tuned, which the first
+# explore runs used), lift with the lift study's (conf/algo/ppo_tuned.yaml). docs/representations.md.
+# The state in the trainable modes' encoder is the raw observation (the encoder reads the named
+# observations itself), so env.obs_norm normalizes only what the critic and latent+state read.
 # The thesis's budgets are 1.5M (explore) and 700k (lift) frames per run: 30 runs per seed; on the
 # project's 2-core machine budget=short (a tenth) is what fits (docs/results.md says which was run).
 # Lift uses a drop weight of -250 instead of eq. 3.5's -10: with all 20 actuators the tuned recipe
@@ -13,7 +17,7 @@
 plan:
   name: exp7_representations
   kind: runs
-  description: "State vs the forward model's code (frozen, finetune, auxiliary, self_predictive) on explore and lift, every object, the tuned recipe."
+  description: "State vs the forward model's code (frozen, finetune, auxiliary, self_predictive) on explore and lift, every object, the tuned recipes."
   objects: [cube, egg, pen]
   # sample efficiency (report.md, plots/efficiency_<task>.png): frames until the training curve's
   # trailing mean first reaches these levels, about half of what the state baseline ends at. Lift
@@ -22,11 +26,11 @@ plan:
   # sits between that and the 700k-frame tuned recipe's 0.51
   efficiency: {lift: {cube: 0.1, egg: 0.2, pen: 0.35}, explore: 7.0}
   runs:
-    explore_state: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false]
-    explore_frozen: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=frozen]
-    explore_finetune: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=finetune]
-    explore_auxiliary: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=auxiliary]
-    explore_self_predictive: [task=explore, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=self_predictive]
+    explore_state: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true]
+    explore_frozen: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=frozen]
+    explore_finetune: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=finetune]
+    explore_auxiliary: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=auxiliary]
+    explore_self_predictive: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=self_predictive]
     lift_state: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, task.options.weights.drop=-250.0]
     lift_frozen: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=frozen, task.options.weights.drop=-250.0]
     lift_finetune: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=finetune, task.options.weights.drop=-250.0]
