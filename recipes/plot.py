@@ -2,6 +2,10 @@
 
 Reward curves with mean ± std bands over seeds (the curriculum as coloured periods), or the
 forward-model loss curves; PNG files in ``<dir>/plots`` unless OUT_DIR is given.
+
+``python -m recipes.plot PER_SEED.json [OUT_DIR]``: the per-seed figure (each seed's point, the IQM
+and its 95 % CI, the thesis's number) of a ``seeds.json`` or a ``docs/data/`` file, one PNG per task
+named after the file, beside it unless OUT_DIR is given.
 """
 
 import sys

@@ -150,8 +150,34 @@ def test_plot_recipe_on_a_run_directory(tmp_path):
 
     plot([str(run_dir)])
     assert list((run_dir / "plots").glob("*.png"))
-    with pytest.raises(SystemExit, match=f"^plot: no directory {tmp_path / 'nope'}: pass a run, sweep or experiment directory$"):
+    with pytest.raises(SystemExit, match=f"^plot: no directory {tmp_path / 'nope'}: pass a run, sweep or experiment directory, or a per-seed JSON file$"):
         plot([str(tmp_path / "nope")])  # the recipe prints that line and exits 1: no traceback
+
+
+def test_plot_recipe_on_a_per_seed_file(tmp_path):
+    """docs/data's per-seed files gather runs whose directories are gone: one figure per task,
+    named after the file, with every seed's point and the IQM's interval."""
+    from recipes.plot import main as plot
+    from torchhand.experiments.stats import seed_summary
+
+    def row(run, task, policy, values):
+        summary = seed_summary(values)
+        return {"run": run, "label": run, "object": "cube", "policy": policy, "task": task, "frames": 100,
+                "seeds": list(range(len(values))), "metric_per_seed": values, "metric_mean": summary["mean"],
+                "metric_iqm": summary["iqm"], "metric_iqm_ci": [summary["iqm_ci_low"], summary["iqm_ci_high"]]}
+
+    path = tmp_path / "campaign.json"
+    path.write_text(json.dumps({"experiment": "exp2_cube", "budget": "paper", "rows": [
+        row("lift", "lift", "trained", [0.5, 0.6, 0.55, 0.58]), row("lift", "lift", "random", [0.01, 0.02, 0.01, 0.02]),
+        row("explore", "explore", "trained", [11.0]),  # one seed: points, no interval
+    ]}))
+    plot([str(path), str(tmp_path / "out")])
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["campaign_explore.png", "campaign_lift.png"]
+    plot([str(path)])  # beside the file by default
+    assert (tmp_path / "campaign_lift.png").stat().st_size > 10_000
+    (tmp_path / "empty.json").write_text(json.dumps({"rows": []}))
+    with pytest.raises(SystemExit, match="^plot: no rows in .*empty.json: a per-seed file holds"):
+        plot([str(tmp_path / "empty.json")])
 
 
 @pytest.mark.slow

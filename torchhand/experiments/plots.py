@@ -189,7 +189,13 @@ def plot_fm_losses(root: str | Path, out_dir: str | Path | None = None) -> list[
 
 def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path]:
     """From an experiment's ``seeds.json``: per task, each run's key metric per seed (points), its
-    IQM with the 95 % CI (bar), the random policy's, and the thesis's number on the cube (line)."""
+    IQM with the 95 % CI (bar), the random policy's, and the thesis's number on the cube (line).
+
+    ``root`` is an experiment directory (its ``seeds.json``; ``plots/seeds_<task>.png``) or a JSON
+    file of the same layout (``<stem>_<task>.png`` beside it unless ``out_dir``): the per-seed files
+    under ``docs/data/`` gather rows of several experiments and sessions, whose run directories
+    need not be on the machine that draws them.
+    """
     import json
 
     import matplotlib
@@ -198,14 +204,18 @@ def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path
     import matplotlib.pyplot as plt
 
     root = Path(root)
-    path = root / "seeds.json"
+    if root.suffix == ".json":
+        path, prefix = root, f"{root.stem}_"
+        out_dir = Path(out_dir) if out_dir else root.parent
+    else:
+        path, prefix = root / "seeds.json", "seeds_"
+        out_dir = Path(out_dir) if out_dir else root / "plots"
     if not path.is_file():
         return []
     data = json.loads(path.read_text())
     by_task = defaultdict(list)
-    for r in data["rows"]:
+    for r in data.get("rows", []):
         by_task[r["task"]].append(r)
-    out_dir = Path(out_dir) if out_dir else root / "plots"
     written = []
     for task, rows in sorted(by_task.items()):
         rows = sorted(rows, key=lambda r: (r["policy"] != "trained", r["run"], r["object"]))
@@ -223,8 +233,8 @@ def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path
             ax.legend(fontsize=7, loc="best")
         ax.set_xticks(range(len(rows)), [f"{r['run']}\n{r['object']} {r['policy']}" for r in rows], fontsize=7)
         ax.set_ylabel(f"{task}: key metric")
-        ax.set_title(f"{data['experiment']} ({data['budget']}): per seed, IQM and 95 % CI", fontsize=9)
-        written.append(_save(fig, out_dir / f"seeds_{task}.png"))
+        ax.set_title(f"{data.get('experiment', path.stem)} ({data.get('budget', '')}): per seed, IQM and 95 % CI", fontsize=9)
+        written.append(_save(fig, out_dir / f"{prefix}{task}.png"))
     return written
 
 
@@ -285,10 +295,19 @@ def _efficiency_levels(root: Path) -> dict | None:
 
 
 def plot_experiment(root: str | Path, out_dir: str | Path | None = None) -> list[Path]:
-    """Every plot that fits what is under ``root`` (a run, a sweep or an experiment directory)."""
+    """Every plot that fits what is under ``root`` (a run, a sweep or an experiment directory), or
+    the per-seed figures of a per-seed JSON file (an experiment's ``seeds.json`` or one of
+    ``docs/data/``)."""
     root = Path(root)
+    if root.suffix == ".json" and root.is_file():
+        written = plot_seeds(root, out_dir)
+        if not written:
+            raise FileNotFoundError(f"no rows in {root}: a per-seed file holds {{'rows': [...]}} as seeds.json does")
+        for p in written:
+            print(f"written {p}")
+        return written
     if not root.is_dir():
-        raise FileNotFoundError(f"no directory {root}: pass a run, sweep or experiment directory")
+        raise FileNotFoundError(f"no directory {root}: pass a run, sweep or experiment directory, or a per-seed JSON file")
     written = plot_fm_losses(root, out_dir)
     if not written:
         written = plot_rewards(root, out_dir) + plot_seeds(root, out_dir)
