@@ -23,8 +23,10 @@ plan:
   # trailing mean first reaches these levels, about half of what the state baseline ends at. Lift
   # has one per object: at the short budget the cube's state runs end near 0.1 (the egg's 0.46),
   # and the pen is off the palm a quarter of the time under a random policy (0.26), so its level
-  # sits between that and the 700k-frame tuned recipe's 0.51
-  efficiency: {lift: {cube: 0.1, egg: 0.2, pen: 0.35}, explore: 7.0}
+  # sits between that and the 700k-frame tuned recipe's 0.51. Explore's 10: with the explore
+  # study's recipe the state's training curve (stochastic policy) passes 7 within the first three
+  # batches and ends the short budget near 10.5 on the cube, so 7 would not tell the runs apart
+  efficiency: {lift: {cube: 0.1, egg: 0.2, pen: 0.35}, explore: 10.0}
   runs:
     explore_state: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true]
     explore_frozen: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=frozen]
