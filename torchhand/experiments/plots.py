@@ -303,19 +303,17 @@ def plot_experiment(root: str | Path, out_dir: str | Path | None = None) -> list
         written = plot_seeds(root, out_dir)
         if not written:
             raise FileNotFoundError(f"no rows in {root}: a per-seed file holds {{'rows': [...]}} as seeds.json does")
-        for p in written:
-            print(f"written {p}")
-        return written
-    if not root.is_dir():
-        raise FileNotFoundError(f"no directory {root}: pass a run, sweep or experiment directory, or a per-seed JSON file")
-    written = plot_fm_losses(root, out_dir)
-    if not written:
-        written = plot_rewards(root, out_dir) + plot_seeds(root, out_dir)
-        levels = _efficiency_levels(root)
-        if levels:
-            written += plot_efficiency(root, levels, out_dir)
-    if not written:
-        raise FileNotFoundError(f"no TensorBoard logs under {root} (logger=tensorboard writes them into each run directory)")
+    else:
+        if not root.is_dir():
+            raise FileNotFoundError(f"no directory {root}: pass a run, sweep or experiment directory, or a per-seed JSON file")
+        written = plot_fm_losses(root, out_dir)
+        if not written:
+            written = plot_rewards(root, out_dir) + plot_seeds(root, out_dir)
+            levels = _efficiency_levels(root)
+            if levels:
+                written += plot_efficiency(root, levels, out_dir)
+        if not written:
+            raise FileNotFoundError(f"no TensorBoard logs under {root} (logger=tensorboard writes them into each run directory)")
     for p in written:
         print(f"written {p}")
     return written
