@@ -5,10 +5,11 @@ import ast
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
-from conftest import ALL_SYNERGIES
+from conftest import ALL_SYNERGIES, ROOT
 from torchhand import keys
 from torchhand.envs import hand_model, make_base_env
 from torchhand.synergies import ADHOC_FIXED, ADHOC_GROUPS, human_eigengrasps, make_synergy
@@ -446,3 +447,62 @@ def test_delta_action_clip_keys_defaults_bounds_and_outer_spec():
     target = env.observation_spec[keys.CTRL_TARGET]
     assert target.shape == raw.action_spec.shape and target.dtype == torch.float64
     assert target.space.low.eq(0).all() and target.space.high.eq(4).all()
+
+
+# --- StableVecNorm ------------------------------------------------------------------------------
+def _vec_norm(cls):
+    """With the training env's settings (training/envs.py)."""
+    return cls(in_keys=["state"], decay=0.9999, eps=1e-2, reduce_batch_dims=True)
+
+
+def _with_stats(norm, loc, second_moment):
+    norm.load_state_dict({"initialized": torch.tensor(True), "_extra_state": {
+        "loc.-|-.state": loc, "var.-|-.state": second_moment, "count.-|-.state": torch.tensor(759232)}})
+    return norm.freeze()
+
+
+def test_stable_vec_norm_survives_the_statistics_that_stopped_rotate():
+    """Dim 197 (the first wrist joint, held near -0.1745 rad) of the rotate seed-1 run at ~767k
+    frames: E[x**2] had rounded 1.9e-9 below E[x]**2, and VecNormV2 made all 32 hands' state NaN
+    while every raw state was finite. StableVecNorm normalizes it, as a zero-variance entry."""
+    from torchrl.envs import VecNormV2
+
+    from torchhand.transforms import StableVecNorm
+
+    loc = torch.tensor([-0.17450131475925446, 1.0])
+    second_moment = torch.tensor([0.03045070730149746, 2.0])  # the second entry: an ordinary one, var 1
+    raw = torch.stack([torch.linspace(-0.17478736, -0.17419760, 32), torch.linspace(-1.0, 3.0, 32)], -1)
+    assert second_moment[0] < loc[0] ** 2  # the fixture still shows the rounding that happened
+    td = TensorDict({"state": raw}, [32])
+    stock = _with_stats(_vec_norm(VecNormV2), loc, second_moment)._step(td.clone(), td.clone())["state"]
+    assert torch.isnan(stock[:, 0]).all(), "TorchRL's VecNormV2 no longer gives NaN here: StableVecNorm may be retired"
+    stable = _with_stats(_vec_norm(StableVecNorm), loc, second_moment)._step(td.clone(), td.clone())["state"]
+    assert torch.isfinite(stable).all()
+    torch.testing.assert_close(stable[:, 0], (raw[:, 0] - loc[0]) / 1e-2)  # zero variance: the eps floor
+    torch.testing.assert_close(stable[:, 1], stock[:, 1], rtol=0, atol=0)  # the ordinary entry: bit for bit
+
+
+def test_stable_vec_norm_matches_vec_norm_bit_for_bit_while_the_variance_is_positive():
+    """Updates and outputs of both on the same stream: the only change is the clamp."""
+    from torchrl.envs import VecNormV2
+
+    from torchhand.transforms import StableVecNorm
+
+    gen = torch.Generator().manual_seed(0)
+    stock, stable = _vec_norm(VecNormV2), _vec_norm(StableVecNorm)
+    for _ in range(50):
+        td = TensorDict({"state": torch.randn(8, 5, generator=gen) * 3 + 1}, [8])
+        a, b = stock._step(td.clone(), td.clone())["state"], stable._step(td.clone(), td.clone())["state"]
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    torch.testing.assert_close(stock._var["state"], stable._var["state"], rtol=0, atol=0)
+
+
+def test_training_envs_normalize_with_stable_vec_norm():
+    from hydra import compose, initialize_config_dir
+
+    from torchhand.training.envs import env_from_cfg, obs_norm_of
+    from torchhand.transforms import StableVecNorm
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["task=rotate", "object=cube", "env.num_envs=2", "env.obs_norm=true"])
+    assert isinstance(obs_norm_of(env_from_cfg(cfg, seed=0)), StableVecNorm)

@@ -11,12 +11,13 @@ from torchhand import keys
 from torchhand.envs.base import HandEnv
 from torchhand.envs.make import make_env
 from torchhand.training.representation import FM_CRITICS, TRAINABLE, actor_key, check_fm, fm_critic, fm_inputs, fm_mode
-from torchhand.transforms import ForwardModelEncoding, state_layout_of
+from torchhand.transforms import ForwardModelEncoding, StableVecNorm, state_layout_of
 
 OBS_CLIP = 10.0
-# TorchRL warns at first use that VecNormV2 on batched envs is experimental; reduce_batch_dims is
-# what torchhand wants there and its statistics are tested to load into an unbatched eval env.
-warnings.filterwarnings("ignore", message="Support of VecNormV2 for containers with non-empty batch-size")
+# TorchRL warns at first use that VecNormV2 (StableVecNorm too) on batched envs is experimental;
+# reduce_batch_dims is what torchhand wants there and its statistics are tested to load into an
+# unbatched eval env.
+warnings.filterwarnings("ignore", message="Support of (VecNormV2|StableVecNorm) for containers with non-empty batch-size")
 FM_CRITIC_INPUTS = FM_CRITICS
 
 
@@ -74,7 +75,9 @@ def env_from_cfg(
     if cfg.env.obs_norm:
         # Running mean/std of the state, floored at 0.01 and clipped to +-10 (as SB3's VecNormalize):
         # touch sensors are zero most of the time, and a first contact must not blow up the input.
-        env.append_transform(VecNormV2(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
+        # StableVecNorm, not VecNormV2: VecNormV2's variance of a near-constant entry can round
+        # below zero and make the whole batch's state NaN (transforms/obs_norm.py).
+        env.append_transform(StableVecNorm(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
         env.append_transform(ClipTransform(in_keys=[keys.STATE], low=-OBS_CLIP, high=OBS_CLIP))
     if fm is not None and fm_inputs(cfg) == "latent+state":
         # last: the state beside the frozen code is the one the networks would otherwise see (normalized)

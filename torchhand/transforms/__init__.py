@@ -1,9 +1,11 @@
-"""TorchRL transforms of the torchhand stack: state, forward-model code, relative control, synergies."""
+"""TorchRL transforms of the torchhand stack: state, forward-model code, relative control, synergies,
+observation normalization."""
 
 from torchhand.transforms.applied_action import AppliedAction
 from torchhand.transforms.delta_action import DeltaActionClip
 from torchhand.transforms.forward_model import DEFAULT_FM, ForwardModelEncoding
+from torchhand.transforms.obs_norm import StableVecNorm
 from torchhand.transforms.state import DEFAULT_LAYOUT, StateConcat, state_layout_of
 from torchhand.transforms.synergy import SynergyProjection
 
-__all__ = ["AppliedAction", "DEFAULT_FM", "DEFAULT_LAYOUT", "DeltaActionClip", "ForwardModelEncoding", "StateConcat", "SynergyProjection", "state_layout_of"]
+__all__ = ["AppliedAction", "DEFAULT_FM", "DEFAULT_LAYOUT", "DeltaActionClip", "ForwardModelEncoding", "StableVecNorm", "StateConcat", "SynergyProjection", "state_layout_of"]
