@@ -117,6 +117,21 @@ def test_a_non_finite_action_is_refused_naming_the_hands(backend):
         base.step(td)
 
 
+@pytest.mark.parametrize("backend", ["native", "gym"])
+def test_the_refusal_says_whether_the_nan_came_in_with_the_observations(backend):
+    """The rotate seed-1 stop: every hand's action NaN because one entry of the normalized state
+    was. The message names that entry, so the observation path is looked at, not the weights."""
+    env = make_env("lift", ALL_OBJECTS[0], backend=backend, num_envs=2 if backend == "native" else None, seed=0)
+    td = env.reset()
+    td["action"] = torch.full(env.action_spec.shape, float("nan"))
+    with pytest.raises(ValueError, match="Its observations were finite: the policy itself produced it"):
+        env.step(td.clone())
+    td["state"][..., 197] = float("nan")
+    hands = "[0, 1]" if backend == "native" else "[0]"
+    with pytest.raises(ValueError, match=rf"its input was already non-finite: 'state' entries \[197\] in hand\(s\) \{hands[:-1]}\]"):
+        env.step(td)
+
+
 # --- the cause of the NaN: the PPO importance ratio overflows at saturated actions ---------------
 def _saturated_batch(n=512, seed=0):
     """A policy whose pre-tanh mean sits far past the squashing limit (as a policy that pushes its

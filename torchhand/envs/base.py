@@ -6,7 +6,7 @@ import torch
 from torchrl.envs import Compose, EnvBase, StepCounter, TransformedEnv
 
 from torchhand.envs.constants import BACKENDS, OBJECTS, TOUCH_MODES, check_choice
-from torchhand.envs.model import HandModel
+from torchhand.envs.model import HandModel, NonFiniteAction, non_finite_entries
 from torchhand.envs.reset import ResetOptions
 
 
@@ -112,6 +112,30 @@ class HandEnv(TransformedEnv):
 
     def set_seed(self, seed: int | None = None, static_seed: bool = False) -> int | None:
         return set_seed(self, seed, static_seed=static_seed)
+
+    def _step(self, tensordict):
+        try:
+            return super()._step(tensordict)
+        except NonFiniteAction as err:
+            # The base env sees the action after the inverse transforms, which write it into their
+            # own keys (ctrl_target); here the tensordict still holds what the policy was given.
+            raise _diagnosed(err, tensordict, self.observation_spec.keys(True, True)) from None
+
+
+def _diagnosed(err: NonFiniteAction, tensordict, observation_keys) -> NonFiniteAction:
+    """``err`` with whether the NaN came in with the observations or arose in the policy."""
+    given = {}
+    for key in observation_keys:
+        value = tensordict.get(key, None)
+        if isinstance(value, torch.Tensor):
+            given[key if isinstance(key, str) else "/".join(key)] = value.detach().cpu().numpy()
+    seen = non_finite_entries(given)
+    if seen:
+        return NonFiniteAction(err.where, (
+            f"{err.where}: its input was already non-finite: {'; '.join(seen)}. The NaN came in with the observations "
+            f"(their normalization, the forward model, the physics), not from the policy's weights."
+        ))
+    return NonFiniteAction(err.where, f"{err} Its observations were finite: the policy itself produced it.")
 
 
 def set_seed(env: EnvBase, seed: int | None, *, static_seed: bool = False) -> int | None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import io
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -196,26 +197,54 @@ class HandModel:
         return self.object_rbound
 
 
+class NonFiniteAction(ValueError):
+    """A NaN or infinite action reached the base env; ``where`` names the key and the hands."""
+
+    def __init__(self, where: str, message: str):
+        super().__init__(message)
+        self.where = where
+
+
 def check_finite_action(action: np.ndarray, key: str = "action") -> None:
     """Refuse a NaN or infinite action before it reaches MuJoCo (which would turn every step of
-    that hand into a physics restart and fill MUJOCO_LOG.TXT): a ``ValueError`` naming the key and
-    the hands (batch indices) that sent it. ``action`` is ``[num_envs, nu]`` or ``[nu]``.
+    that hand into a physics restart and fill MUJOCO_LOG.TXT): a :class:`NonFiniteAction` (a
+    ``ValueError``) naming the key and the hands (batch indices) that sent it. ``action`` is
+    ``[num_envs, nu]`` or ``[nu]``. A :class:`~torchhand.envs.base.HandEnv` adds to the message
+    whether the observations the policy was given were already non-finite.
 
     Examples:
         >>> check_finite_action(np.zeros((2, 3)))
         >>> check_finite_action(np.array([[0.0, 1.0], [np.nan, 0.0]]))
         Traceback (most recent call last):
         ...
-        ValueError: non-finite 'action' from hand(s) [1] (batch indices) of 2: the policy produced NaN or Inf. Check the health scalars (train/grad_norm, train/entropy, loss/skipped_updates) and the observations it was given; a checkpoint with non-finite weights cannot be used.
+        torchhand.envs.model.NonFiniteAction: non-finite 'action' from hand(s) [1] (batch indices) of 2: the policy produced NaN or Inf. Check the health scalars (train/grad_norm, train/entropy, loss/skipped_updates) and the observations it was given; a checkpoint with non-finite weights cannot be used.
     """
     rows = np.asarray(action).reshape(-1, np.shape(action)[-1])
     finite = np.isfinite(rows).all(-1)
     if not finite.all():
-        raise ValueError(
-            f"non-finite {key!r} from hand(s) {np.flatnonzero(~finite).tolist()} (batch indices) of {len(rows)}: the policy "
-            f"produced NaN or Inf. Check the health scalars (train/grad_norm, train/entropy, loss/skipped_updates) and "
-            f"the observations it was given; a checkpoint with non-finite weights cannot be used."
-        )
+        where = f"non-finite {key!r} from hand(s) {np.flatnonzero(~finite).tolist()} (batch indices) of {len(rows)}"
+        raise NonFiniteAction(where, (
+            f"{where}: the policy produced NaN or Inf. Check the health scalars (train/grad_norm, train/entropy, "
+            f"loss/skipped_updates) and the observations it was given; a checkpoint with non-finite weights cannot be used."
+        ))
+
+
+def non_finite_entries(observations: Mapping[str, np.ndarray]) -> list[str]:
+    """``"'state' entries [197] in hand(s) [0, 1]"`` for each floating ``[..., d]`` observation
+    with a NaN or Inf (the first 16 entries named).
+
+    Examples:
+        >>> non_finite_entries({"state": np.array([[0.0, np.nan], [0.0, np.inf]]), "touch": np.zeros((2, 3))})
+        ["'state' entries [1] in hand(s) [0, 1]"]
+    """
+    found = []
+    for name, value in observations.items():
+        value = np.asarray(value)
+        if not np.issubdtype(value.dtype, np.floating) or value.size == 0 or np.isfinite(value).all():
+            continue
+        bad = ~np.isfinite(value.reshape(-1, value.shape[-1] if value.ndim else 1))
+        found.append(f"{name!r} entries {np.flatnonzero(bad.any(0)).tolist()[:16]} in hand(s) {np.flatnonzero(bad.any(-1)).tolist()}")
+    return found
 
 
 def settle(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray) -> None:
