@@ -288,7 +288,7 @@ def test_exp7_plans_every_representation_on_every_task_and_object():
     cfg = compose_exp("experiment=exp7_representations", "budget=smoke", "seeds=2")
     jobs = plan_jobs(cfg, ["experiment=exp7_representations"])
     variants = {"state": None, "frozen": "frozen", "finetune": "finetune", "auxiliary": "auxiliary",
-                "self_predictive": "self_predictive"}
+                "self_predictive": "self_predictive", "finetune_state": "finetune", "auxiliary_state": "auxiliary"}
     assert len(jobs) == 2 * 2 * len(variants) * 3  # seeds x tasks x variants x objects
     assert {j.object for j in jobs} == {"cube", "egg", "pen"} and {j.seed for j in jobs} == {0, 1}
     for job in jobs:
@@ -300,6 +300,8 @@ def test_exp7_plans_every_representation_on_every_task_and_object():
         assert ("fm=on" in job.overrides) == (mode is not None), job.run
         if mode:
             assert f"fm.mode={mode}" in job.overrides
+            # the *_state variants put the code beside the state; the others give the code alone
+            assert ("fm.inputs=latent+state" in job.overrides) == variant.endswith("_state"), job.run
         assert job.frames == 2048
     # a subset of the objects (plan.objects=[egg]) runs into the same directories as the whole plan
     one = plan_jobs(compose_exp("experiment=exp7_representations", "budget=smoke", "seeds=1", "plan.objects=[egg]"),

@@ -33,9 +33,15 @@ plan:
     explore_finetune: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=finetune]
     explore_auxiliary: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=auxiliary]
     explore_self_predictive: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=self_predictive]
+    # the trainable codes beside the (normalized) state, fm.inputs=latent+state: on the egg the state
+    # alone beat every code-only variant, so the question is whether a code adds to the state
+    explore_finetune_state: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=finetune, fm.inputs=latent+state]
+    explore_auxiliary_state: [task=explore, algo=ppo_tuned_explore, synergy=full20, env.num_envs=16, env.obs_norm=true, fm=on, fm.mode=auxiliary, fm.inputs=latent+state]
     lift_state: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, task.options.weights.drop=-250.0]
     lift_frozen: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=frozen, task.options.weights.drop=-250.0]
     lift_finetune: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=finetune, task.options.weights.drop=-250.0]
     lift_auxiliary: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=auxiliary, task.options.weights.drop=-250.0]
     lift_self_predictive: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=self_predictive, task.options.weights.drop=-250.0]
+    lift_finetune_state: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=finetune, fm.inputs=latent+state, task.options.weights.drop=-250.0]
+    lift_auxiliary_state: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, fm=on, fm.mode=auxiliary, fm.inputs=latent+state, task.options.weights.drop=-250.0]
   eval_objects: []
