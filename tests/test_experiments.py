@@ -169,7 +169,8 @@ def test_plot_recipe_on_a_per_seed_file(tmp_path):
     path = tmp_path / "campaign.json"
     path.write_text(json.dumps({"experiment": "exp2_cube", "budget": "paper", "rows": [
         row("lift", "lift", "trained", [0.5, 0.6, 0.55, 0.58]), row("lift", "lift", "random", [0.01, 0.02, 0.01, 0.02]),
-        row("explore", "explore", "trained", [11.0]),  # one seed: points, no interval
+        row("explore", "explore", "trained", [11.0]),  # one seed: points, no interval (older files: NaN)
+        {**row("explore", "explore", "random", [5.0]), "metric_iqm_ci": None},  # as seed_table writes it now
     ]}))
     plot([str(path), str(tmp_path / "out")])
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["campaign_explore.png", "campaign_lift.png"]
@@ -220,6 +221,10 @@ def test_seed_statistics_on_hand_made_results():
     # pairs tuned > thesis: 0.7, 0.9 and 0.8 beat all 4; 0.6 beats 0.5 and 0.55, ties 0.6 -> 14.5 / 16
     assert imp["p"] == pytest.approx(14.5 / 16) and imp["ci"][0] <= imp["p"] <= imp["ci"][1]
     assert [r["metric_per_seed"] for r in data["rows"]][0] == [0.5, 0.6, 0.55, 0.65]
+    # one seed: no interval, written as null, so that seeds.json is strict JSON (NaN is not JSON)
+    _, single = seed_table([row("lift", [0.5]), row("lift_tuned", [0.7])], [("lift_tuned", "lift")])
+    assert single["rows"][0]["metric_iqm_ci"] is None and single["improvement"][0]["ci"] is None
+    json.loads(json.dumps(single, allow_nan=False))  # raises on NaN
 
 
 def test_a_bad_value_in_the_last_run_fails_before_the_first_trains(tmp_path):

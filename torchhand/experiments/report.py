@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import statistics
 from collections import defaultdict
 from pathlib import Path
@@ -74,6 +75,12 @@ def aggregate(rows: list[dict]) -> list[dict]:
     return out
 
 
+def _interval(low: float, high: float) -> list[float] | None:
+    """A CI for JSON: ``None`` (``null``) where there is none (one seed), since NaN is not JSON
+    (RFC 8259): ``jq``, JavaScript's ``JSON.parse`` and strict parsers refuse it."""
+    return None if math.isnan(low) or math.isnan(high) else [low, high]
+
+
 def seed_table(agg: list[dict], compare: list[tuple[str, str]] = ()) -> tuple[str, dict]:
     """Markdown: a row per (run, object, policy) with every seed's key metric, mean ± std over seeds,
     IQM [95 % CI]; then P(improvement) for each ``(run, baseline)`` pair of ``compare``. Returns the
@@ -90,7 +97,8 @@ def seed_table(agg: list[dict], compare: list[tuple[str, str]] = ()) -> tuple[st
                              "task": r["task"], "frames": r["frames"], "seeds": [int(s) for s in r["seed_list"].split()],
                              "metric_per_seed": seeds, "metric_mean": statistics.fmean(seeds),
                              "metric_seed_std": statistics.pstdev(seeds) if len(seeds) > 1 else 0.0,
-                             "metric_iqm": r["metric_iqm"], "metric_iqm_ci": [r["metric_iqm_ci_low"], r["metric_iqm_ci_high"]]})
+                             "metric_iqm": r["metric_iqm"],
+                             "metric_iqm_ci": _interval(r["metric_iqm_ci_low"], r["metric_iqm_ci_high"])})
     text = markdown_table(["run", "object", "policy", "seeds", "key metric per seed", "mean ± std over seeds",
                            "IQM [95 % CI]"], rows)
     pairs = []
@@ -103,7 +111,7 @@ def seed_table(agg: list[dict], compare: list[tuple[str, str]] = ()) -> tuple[st
             p, (lo, hi) = probability_of_improvement(x, y), probability_of_improvement_ci(x, y)
             ci = "—" if min(len(x), len(y)) < 2 else f"[{lo:.2f}, {hi:.2f}]"
             pairs.append([f"{run} > {baseline}", mine["object"], f"{len(x)} vs {len(y)}", f"{p:.2f} {ci}"])
-            data["improvement"].append({"run": run, "baseline": baseline, "object": mine["object"], "p": p, "ci": [lo, hi]})
+            data["improvement"].append({"run": run, "baseline": baseline, "object": mine["object"], "p": p, "ci": _interval(lo, hi)})
     if pairs:
         text += "\n\nprobability of improvement (a seed of the first beats a seed of the second; ties half)\n\n"
         text += markdown_table(["pair", "object", "seeds", "P(improvement) [95 % CI]"], pairs)
