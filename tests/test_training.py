@@ -139,6 +139,27 @@ def test_evaluate_recipe_on_another_object(ppo_run):
     assert {"egg", "pen"} <= set(results)  # the end-of-training evaluation is kept
 
 
+def test_evaluate_recipe_keeps_a_run_evaluation_of_another_size(ppo_run, tmp_path):
+    """A quick look at a run's policy (another episode count, same object) must not replace the
+    run's own evaluation, which the experiment reports read: refused, nothing written, unless
+    overwrite=true or out=PATH."""
+    import shutil
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(ppo_run[0], run_dir)  # the module's run stays as it is for the other tests
+    before = (run_dir / "eval.json").read_text()
+    held = json.loads(before)["results"]["egg"]["trained"]["episodes"]
+    ckpt = f"checkpoint={run_dir / 'checkpoints' / 'last.pt'}"
+    out = run_here("evaluate", ckpt, f"episodes={held + 1}", check=False)
+    assert out.returncode != 0 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    assert f"already holds a {held}-episode evaluation on egg; this one is {held + 1} episodes" in out.stderr
+    assert "overwrite=true" in out.stderr and (run_dir / "eval.json").read_text() == before
+    run_here("evaluate", ckpt, f"episodes={held + 1}", f"out={tmp_path / 'look' / 'eval.json'}")  # a new directory
+    assert json.loads((tmp_path / "look" / "eval.json").read_text())["results"]["egg"]["trained"]["episodes"] == held + 1
+    run_here("evaluate", ckpt, f"episodes={held + 1}", "overwrite=true")
+    assert json.loads((run_dir / "eval.json").read_text())["results"]["egg"]["trained"]["episodes"] == held + 1
+
+
 def test_resume_after_a_kill_reaches_the_frame_count(tmp_path):
     overrides = ["task=stabilize", "object=cube", "debug=smoke", "checkpoint_every=1024", "eval_episodes=1"]
     proc = subprocess.Popen(train_cmd(tmp_path, *overrides), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)

@@ -55,6 +55,14 @@ def test_explore_cube_beats_the_random_policy():
     assert trained >= random + 4.0, (trained, random)
 
 
+def test_zoo_evaluation_goes_to_outputs_zoo_by_default(tmp_path, monkeypatch):
+    """PROVENANCE.md's recompute commands (no out=): the results land in outputs/zoo/<name>/,
+    made if missing, never in the installed package."""
+    monkeypatch.chdir(tmp_path)
+    run_here("evaluate", "checkpoint=zoo:lift-cube", "episodes=2")
+    assert json.loads((tmp_path / "outputs" / "zoo" / "lift-cube" / "eval.json").read_text())["results"]["cube"]["trained"]["episodes"] == 2
+
+
 def test_zoo_checkpoints_in_the_recipes(tmp_path):
     out = run_here("evaluate", "checkpoint=zoo:lift-cube", "episodes=2", f"out={tmp_path / 'eval.json'}")
     assert "policy trained on cube" in out.stdout

@@ -55,7 +55,8 @@ def run_evaluate(cfg: DictConfig) -> None:
     from torchhand.training import evaluate_checkpoint
 
     try:
-        evaluate_checkpoint(cfg.checkpoint, object=cfg.object, episodes=cfg.episodes, seed=cfg.seed, out=cfg.out)
+        evaluate_checkpoint(cfg.checkpoint, object=cfg.object, episodes=cfg.episodes, seed=cfg.seed, out=cfg.out,
+                            overwrite=cfg.get("overwrite", False))
     except (FileNotFoundError, ValueError) as err:  # a wrong path or object: the message says which
         _fail("evaluate: ", err)
 

@@ -151,6 +151,7 @@ def write_eval(path: str | Path, object: str, entry: dict, **header) -> dict:
     this process's is written.
     """
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)  # outputs/zoo/<name>/ for a zoo policy, out=new/dir/eval.json
     data = json.loads(path.read_text()) if path.is_file() else {}
     data.update(header)
     data.setdefault("provenance", provenance())

@@ -5,6 +5,8 @@ all import it and nothing imports the training loop back.
 
 from __future__ import annotations
 
+import json
+
 from pathlib import Path
 
 from omegaconf import OmegaConf
@@ -105,22 +107,43 @@ def load_policy(
     return env, agent.policy, payload
 
 
+class EvaluationExists(ValueError):
+    """``eval.json`` already holds an evaluation that this one would replace (another episode count)."""
+
+
+def _refuse_to_replace(path: Path, object: str, episodes: int) -> None:
+    # A run's eval.json is its result (the experiment reports read it): a quick look at the policy
+    # (episodes=32) must not silently replace a 1000-episode evaluation.
+    try:
+        held = json.loads(path.read_text())["results"][object]["trained"]["episodes"]
+    except (FileNotFoundError, KeyError, TypeError, json.JSONDecodeError):
+        return
+    if int(held) != int(episodes):
+        raise EvaluationExists(
+            f"{path} already holds a {held}-episode evaluation on {object}; this one is {episodes} episodes. "
+            f"Pass out=PATH to write it elsewhere, or overwrite=true to replace it")
+
+
 def evaluate_checkpoint(
     checkpoint: str | Path, *, object: str | None = None, episodes: int = 100, seed: int = 0, out: str | Path | None = None,
-    random: bool = True,
+    random: bool = True, overwrite: bool = False,
 ) -> dict:
     """Evaluate a checkpoint's policy (and, with ``random=True``, a random one) on ``object``
     (default: its own).
 
     Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
-    ``results[object]``; evaluations of other objects in that file are kept.
+    ``results[object]``; evaluations of other objects in that file are kept. An evaluation of the
+    same object with another number of episodes already there (a run's 1000-episode result, say) is
+    not replaced unless ``overwrite``: a :class:`EvaluationExists` says so before an episode runs.
     """
     env, policy, payload = load_policy(checkpoint, object=object, seed=seed, episodes=episodes)
     cfg = OmegaConf.create(payload["meta"]["config"])
     object = object or cfg.object.name
+    path = Path(out) if out else run_dir_of(checkpoint) / "eval.json"
+    if not overwrite:
+        _refuse_to_replace(path, object, episodes)
     results = trained_vs_random(env, policy, episodes, cfg.task.name) if random else {
         "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
-    path = Path(out) if out else run_dir_of(checkpoint) / "eval.json"
     write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"],
                trained_with=payload["meta"].get("provenance"))
     print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")

@@ -5,6 +5,7 @@ object: null           # default: the object the policy was trained on
 episodes: 100
 seed: 0
 out: null              # default: eval.json in the checkpoint's run directory (other objects kept)
+overwrite: false       # replace an evaluation of the same object with another episode count there
 
 defaults:
   - _self_
