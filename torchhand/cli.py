@@ -56,7 +56,7 @@ def run_evaluate(cfg: DictConfig) -> None:
 
     try:
         evaluate_checkpoint(cfg.checkpoint, object=cfg.object, episodes=cfg.episodes, seed=cfg.seed, out=cfg.out,
-                            overwrite=cfg.get("overwrite", False))
+                            overwrite=cfg.overwrite)
     except (FileNotFoundError, ValueError) as err:  # a wrong path or object: the message says which
         _fail("evaluate: ", err)
 

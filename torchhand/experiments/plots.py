@@ -7,8 +7,6 @@ single run directory all plot the same way.
 
 from __future__ import annotations
 
-import math
-
 import re
 from collections import defaultdict
 from pathlib import Path
@@ -226,8 +224,9 @@ def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path
             colour = "#999999" if r["policy"] == "random" else OBJECT_COLOURS.get(r["object"], "black")
             ys = r["metric_per_seed"]
             ax.scatter(np.full(len(ys), i) + np.linspace(-0.12, 0.12, len(ys)), ys, color=colour, s=18, zorder=3)
-            lo, hi = r["metric_iqm_ci"] or (math.nan, math.nan)  # null for one seed (older files: NaN)
-            if lo == lo:  # not NaN: two seeds or more
+            ci = r["metric_iqm_ci"]  # null for one seed (older files: [NaN, NaN])
+            if ci and ci[0] == ci[0]:  # an interval: two seeds or more
+                lo, hi = ci
                 ax.errorbar(i + 0.25, r["metric_iqm"], yerr=[[r["metric_iqm"] - lo], [hi - r["metric_iqm"]]], fmt="D",
                             color="black", ms=4, capsize=3, zorder=4)
         if task in THESIS_CUBE:

@@ -6,7 +6,6 @@ all import it and nothing imports the training loop back.
 from __future__ import annotations
 
 import json
-
 from pathlib import Path
 
 from omegaconf import OmegaConf
