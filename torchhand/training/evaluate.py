@@ -48,9 +48,10 @@ def evaluate_policy(env, policy, episodes: int, task: str, *, random_seed: int =
 
     The trained policy acts deterministically (the mode of its tanh-Gaussian). On a batched env
     (``env.batch_size == [B]``) the episodes run B at a time: each round resets every hand, steps
-    them all for the episode limit (every hand's first episode ends within it: drop or time limit)
-    and keeps each hand's first episode; a round of 32 hands costs about what one serial episode
-    does, which is what makes the thesis's 1000 evaluation episodes affordable.
+    them all until every counted hand's first episode has ended (a drop or the time limit, so at
+    most the episode limit) and keeps each hand's first episode; a round of 32 hands costs about
+    what one serial episode does, which is what makes the thesis's 1000 evaluation episodes
+    affordable.
     """
     if episodes < 1:
         raise ValueError(f"episodes={episodes} must be >= 1")
