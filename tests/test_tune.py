@@ -33,10 +33,13 @@ def trials(tune_dir, name="smoke"):
 def trial_states_read_only(db):
     """The trials' states, read with plain sqlite3 in read-only mode: ``optuna.load_study`` would
     write (it creates the schema of a database it finds incomplete) into the database the study
-    process is creating."""
+    process is creating. Each is ``(state, pid_recorded)``: a running trial's process records its pid
+    (the attribute by which a resumed study recognizes it as orphaned) just after creating it."""
     try:
         with closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)) as con:
-            return [row[0] for row in con.execute("SELECT state FROM trials")]
+            return [(state, bool(pid)) for state, pid in con.execute(
+                "SELECT t.state, EXISTS(SELECT 1 FROM trial_user_attributes a"
+                " WHERE a.trial_id = t.trial_id AND a.key = 'pid') FROM trials t")]
     except sqlite3.Error:  # not there yet, or its schema not yet complete
         return []
 
@@ -48,10 +51,11 @@ def test_a_killed_study_resumes_to_its_trial_count_in_the_same_database(tmp_path
         proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
     db = tmp_path / "smoke" / "study.db"
     deadline = time.time() + 600
-    # kill during trial 1: trial 0 complete, trial 1 running
+    # kill during trial 1: trial 0 complete, trial 1 running with its pid recorded (killed in the
+    # milliseconds before that record, a trial cannot be told from a live process's: CI once did so)
     while time.time() < deadline and proc.poll() is None:
         states = trial_states_read_only(db)
-        if states.count("COMPLETE") == 1 and "RUNNING" in states:
+        if [s for s, _ in states].count("COMPLETE") == 1 and ("RUNNING", True) in states:
             break
         time.sleep(0.2)
     assert proc.poll() is None, f"the study ended before the kill:\n{log.read_text()[-3000:]}"
