@@ -3,6 +3,7 @@ killed process resumes, and bad search spaces refused before the first trial."""
 
 import os
 import signal
+import socket
 import sqlite3
 import subprocess
 import sys
@@ -17,7 +18,7 @@ from conftest import ROOT, run_here
 from hydra import compose, initialize_config_dir
 from optuna.trial import TrialState
 
-from torchhand.experiments.tune import SearchSpaceError, open_storage, run_study, validate_space
+from torchhand.experiments.tune import SearchSpaceError, _fail_orphans, open_storage, run_study, validate_space
 
 
 def compose_tune(*overrides):
@@ -70,6 +71,27 @@ def test_a_killed_study_resumes_to_its_trial_count_in_the_same_database(tmp_path
     assert "algo" in best and set(best["algo"]) == {"optimizer", "epochs"}
     assert (tmp_path / "smoke" / "history.png").stat().st_size > 1000
     assert (tmp_path / "smoke" / "top_trials.md").read_text().count("\n| ") >= 2
+
+
+def test_orphans_are_trials_of_dead_processes_or_never_claimed_and_live_ones_stay(tmp_path):
+    """The resumed study fails a RUNNING trial whose recorded process is gone, and one that no process
+    recorded itself on (killed between Optuna's creation of the trial and the record) once it is
+    older than the grace; a live process's trial, and a fresh unclaimed one, stay RUNNING."""
+    study = optuna.create_study(study_name="s", storage=open_storage(tmp_path / "study.db"))
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    host = socket.gethostname()
+    for pid in (dead.pid, os.getpid()):
+        trial = study.ask()
+        trial.set_user_attr("host", host)
+        trial.set_user_attr("pid", pid)
+    study.ask()  # unclaimed, just created
+    assert _fail_orphans(study) == 1  # the dead process's
+    states = [t.state for t in study.get_trials()]
+    assert states == [TrialState.FAIL, TrialState.RUNNING, TrialState.RUNNING]
+    time.sleep(0.05)
+    assert _fail_orphans(study, unclaimed_after_s=0.01) == 1  # now the unclaimed one is old enough
+    assert [t.state for t in study.get_trials()] == [TrialState.FAIL, TrialState.RUNNING, TrialState.FAIL]
 
 
 def test_workers_that_open_a_new_study_at_the_same_moment_all_join_it(tmp_path):

@@ -18,6 +18,7 @@ run directory), and at the end ``best.yaml``, ``best_overrides.txt``, ``top_tria
 
 from __future__ import annotations
 
+import datetime
 import os
 import socket
 import time
@@ -135,15 +136,25 @@ def study_dir(cfg: DictConfig) -> Path:
     return Path(cfg.tune_dir) / cfg.tune.name
 
 
-def _fail_orphans(study) -> int:
-    """Trials left RUNNING by a process of this machine that no longer exists (killed) become FAIL,
-    so a resumed study neither counts nor waits on them; another live process's trials stay."""
+# A trial's process records its host and pid first thing, milliseconds after Optuna creates the
+# trial; one killed in between leaves a RUNNING trial that names no process. Past this age such a
+# trial was never taken up (generous, for workers on other machines whose clocks differ).
+UNCLAIMED_AFTER_S = 600.0
+
+
+def _fail_orphans(study, unclaimed_after_s: float = UNCLAIMED_AFTER_S) -> int:
+    """Trials left RUNNING by a process of this machine that no longer exists (killed), or by a
+    process that never recorded itself and started them over ``unclaimed_after_s`` ago, become
+    FAIL, so a resumed study neither counts nor waits on them; another live process's trials stay."""
     from optuna.trial import TrialState
 
-    host, failed = socket.gethostname(), 0
+    host, failed, now = socket.gethostname(), 0, datetime.datetime.now()
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         pid = t.user_attrs.get("pid")
-        if t.user_attrs.get("host") == host and pid is not None and not _alive(int(pid)):
+        killed = t.user_attrs.get("host") == host and pid is not None and not _alive(int(pid))
+        unclaimed = pid is None and t.datetime_start is not None and \
+            (now - t.datetime_start).total_seconds() > unclaimed_after_s
+        if killed or unclaimed:
             study.tell(t.number, state=TrialState.FAIL)
             failed += 1
     return failed
