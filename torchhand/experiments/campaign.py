@@ -106,9 +106,8 @@ def add_seed(doc: dict, run: str, seed: int, eval_path: str | Path) -> dict:
         raise CampaignError(f"no evaluation at {eval_path}: evaluate the run first (recipes.experiment evaluates "
                             "each run it finishes; recipes.evaluate checkpoint=... evaluates one), or pass --root")
     ev = json.loads(eval_path.read_text())
-    prov = ev.get("provenance", {})
+    prov, results = ev.get("provenance", {}), ev.get("results", {})
     for row in rows:
-        results = ev.get("results", {})
         if row["object"] not in results or row["policy"] not in results[row["object"]]:
             raise CampaignError(f"{eval_path} has no {row['policy']} result for the {row['object']} "
                                 f"(it has {sorted(results)}): is it the evaluation of {run}, seed {seed}?")
@@ -119,7 +118,7 @@ def add_seed(doc: dict, run: str, seed: int, eval_path: str | Path) -> dict:
         per_seed[seed] = value
         row["seeds"] = sorted(per_seed)
         row["metric_per_seed"] = [per_seed[s] for s in row["seeds"]]
-    trained = ev["results"][rows[0]["object"]].get("trained", {})
+    trained = results[rows[0]["object"]].get("trained", {})
     doc.setdefault("sources", {})[f"{run}/seed{seed}"] = {
         "eval.json": str(eval_path), "frames": ev.get("frames"), "episodes": trained.get("episodes"),
         "commit": prov.get("commit"), "threads": prov.get("torch_threads"), "cpu": prov.get("cpu")}
@@ -166,8 +165,9 @@ def main(argv: list[str] | None = None) -> int:
             raise CampaignError("--check recomputes what is in the file; add seeds without it")
         for spec in args.seeds:
             run, seed = parse_spec(spec)
-            add_seed(doc, run, seed, root / run / f"seed{seed}" / "eval.json")
-        recompute(doc)
+            add_seed(doc, run, seed, root / run / f"seed{seed}" / "eval.json")  # recomputes
+        if not args.seeds:
+            recompute(doc)
     except CampaignError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
