@@ -272,6 +272,20 @@ def test_every_trainable_mode_checkpoints_resumes_and_evaluates(mode, tmp_path):
     td = env.reset()
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         assert torch.allclose(policy(td[0].clone())[keys.ACTION], agent.actor(td.clone())[keys.ACTION][0], atol=1e-6)
+    # the probe reads the run's trained encoder out of the checkpoint (not the shipped one), under
+    # a label naming the run and the seed, so seed0 of two runs keeps two rows
+    import shutil
+
+    from torchhand.experiments.probe import encoders
+
+    copies = [shutil.copytree(tmp_path / "checkpoints", tmp_path / run / "seed0" / "checkpoints") / "last.pt" for run in "ab"]
+    found = encoders(copies)
+    assert list(found)[1:] == [f"{mode} (a/seed0)", f"{mode} (b/seed0)"]
+    _, probed = found[list(found)[1]]
+    x = torch.randn(5, sum(n for _, n in found["frozen (shipped)"][0]))
+    with torch.no_grad():
+        assert torch.allclose(probed(x), agent.representation.bottleneck(x), atol=1e-6)
+        assert not torch.allclose(probed(x), found["frozen (shipped)"][1](x), atol=1e-6)
     train_here(tmp_path, *smoke, "total_frames=2048", "resume=true")
     resumed = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert resumed["meta"]["frames"] == 2048

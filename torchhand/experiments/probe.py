@@ -147,8 +147,16 @@ def encoders(checkpoints=()) -> dict:
         prefix = next(k.removesuffix("bottleneck.net.0.weight") for k in payload["modules"]["actor"] if k.endswith("bottleneck.net.0.weight"))
         state = {k.removeprefix(prefix + "bottleneck."): v for k, v in payload["modules"]["actor"].items() if k.startswith(prefix + "bottleneck.")}
         encoder.encoder.load_state_dict(state)
-        found[f"{mode} ({Path(path).parent.parent.name})"] = (encoder.layout, encoder.encoder)
+        found[_label(Path(path), mode, found)] = (encoder.layout, encoder.encoder)
     return found
+
+
+def _label(path: Path, mode: str, taken) -> str:
+    """``"auxiliary (lift_auxiliary_state_cube/seed0)"`` for ``RUN/seed0/checkpoints/last.pt``: the run
+    and the seed, since seeds of different runs share ``seedN`` (the whole path where even that repeats)."""
+    where = path.parent.parent if path.parent.name == "checkpoints" else path
+    label = f"{mode} ({where.parent.name}/{where.name})"
+    return label if label not in taken else f"{mode} ({path})"
 
 
 def run_probe(object: str, frames: int, checkpoints=(), *, seed: int = 0) -> dict:
