@@ -56,9 +56,18 @@ def run_here(recipe, *args, check=True):
     fail the test, with its stderr, unless it succeeded.
     """
     import importlib
+    import tempfile
 
     main = importlib.import_module(f"recipes.{recipe}").main
-    argv = [f"recipes/{recipe}.py", *map(str, args)]
+    args = [str(a) for a in args]
+    hydra_dir = next((a.split("=", 1)[1] for a in args if a.startswith("hydra.run.dir=")), None)
+    if hydra_dir is None:
+        # Hydra writes its record (.hydra/, the job's log) under outputs/<name>/<time> of the working
+        # directory unless told otherwise, and a test's working directory is the user's clone:
+        # a throwaway directory instead (a test that gives run_dir= only would otherwise leave one)
+        hydra_dir = tempfile.mkdtemp(prefix=f"run_here_{recipe}_")
+        args.append(f"hydra.run.dir={hydra_dir}")
+    argv = [f"recipes/{recipe}.py", *args]
     out, err, status = io.StringIO(), io.StringIO(), 0
     # catch_warnings: each run warns afresh (a warning already shown in this process would
     # otherwise be swallowed by the "once per location" rule) and leaves the filters as they were
@@ -73,6 +82,7 @@ def run_here(recipe, *args, check=True):
         finally:
             sys.argv = saved_argv
     done = subprocess.CompletedProcess(argv, status, out.getvalue(), err.getvalue())
+    done.hydra_dir = Path(hydra_dir)
     if check:
         assert status == 0, done.stderr[-3000:]
     return done

@@ -102,6 +102,8 @@ def test_recipes_print_the_message_without_a_traceback(recipe, tmp_path):
         args = ["experiment=exp2_cube", "budget=smoke", f"experiment_dir={tmp_path}", *args[:2]]
     out = run_here(recipe, *args, check=False)
     assert out.returncode == 2, out.stderr[-2000:]
+    # Hydra's record of the failed run is in a throwaway directory, not in outputs/ of the clone
+    assert (out.hydra_dir / ".hydra" / "overrides.yaml").is_file() and ROOT not in out.hydra_dir.parents
     assert "Traceback" not in out.stderr
     assert "config error: 2 config values are not allowed:" in out.stderr
     assert "seed='abc': an integer >= 0" in out.stderr and "env.num_envs=0" in out.stderr
