@@ -55,7 +55,9 @@ def run_here(recipe, *args, check=True):
     Returns a ``CompletedProcess`` with the exit status and what the recipe printed; ``check``:
     fail the test, with its stderr, unless it succeeded.
     """
+    import atexit
     import importlib
+    import shutil
     import tempfile
 
     main = importlib.import_module(f"recipes.{recipe}").main
@@ -66,6 +68,7 @@ def run_here(recipe, *args, check=True):
         # directory unless told otherwise, and a test's working directory is the user's clone:
         # a throwaway directory instead (a test that gives run_dir= only would otherwise leave one)
         hydra_dir = tempfile.mkdtemp(prefix=f"run_here_{recipe}_")
+        atexit.register(shutil.rmtree, hydra_dir, ignore_errors=True)  # kept for the test to read, gone with the worker
         args.append(f"hydra.run.dir={hydra_dir}")
     argv = [f"recipes/{recipe}.py", *args]
     out, err, status = io.StringIO(), io.StringIO(), 0
