@@ -77,3 +77,41 @@ def test_a_batched_round_stops_when_every_counted_hand_has_ended():
     lengths = torch.tensor([int(d.nonzero()[0, 0]) + 1 for d in done], dtype=torch.float64)
     assert lengths.max() < 300 and len(stepped) == lengths.max()  # stopped at the last counted first episode
     assert result["episode_length"]["mean"] == lengths.mean().item()
+
+
+def test_the_evaluation_env_keeps_the_training_normalization_frozen():
+    """recipes.train's evaluation normalizes observations with the training run's statistics and
+    leaves them as they were: evaluation episodes are not training data (a policy evaluated on
+    statistics that its own evaluation moved sees other inputs than it was trained on, and two
+    evaluations of one checkpoint would differ)."""
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    from torchhand.training.envs import env_from_cfg, obs_norm_of
+    from torchhand.training.policy import eval_env
+
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["task=lift", "object=egg", "run_dir=/tmp/unused", "env.num_envs=4",
+                                           "env.obs_norm=true"])
+
+    def flat(state, prefix=""):  # the statistics' tensors by name (the state dict nests dicts)
+        out = {}
+        for k, v in state.items():
+            if isinstance(v, dict):
+                out.update(flat(v, f"{prefix}{k}."))
+            elif isinstance(v, torch.Tensor):
+                out[prefix + k] = v.clone()
+        return out
+
+    train = env_from_cfg(cfg, seed=0)
+    train.rollout(20, break_when_any_done=False)  # statistics away from their initial values
+    trained = flat(obs_norm_of(train).state_dict())
+    assert any(v.is_floating_point() and v.abs().sum() > 0 for v in trained.values())
+    ev = eval_env(cfg, train, episodes=4)
+    norm = obs_norm_of(ev)
+    assert flat(norm.state_dict()).keys() == trained.keys()
+    ev.rollout(30, break_when_any_done=False)
+    for k, v in flat(norm.state_dict()).items():
+        assert torch.equal(v, trained[k]), f"the evaluation moved the normalization's {k}"
+    assert all(torch.equal(v, trained[k]) for k, v in flat(obs_norm_of(train).state_dict()).items())

@@ -131,6 +131,25 @@ def test_the_auxiliary_loss_is_the_forward_model_loss_on_the_runs_transitions(lo
             assert torch.allclose(got[f"fm_{k.removeprefix('loss_')}"], v)
 
 
+@pytest.mark.parametrize("mode", ["auxiliary", "self_predictive"])
+def test_fm_aux_coeff_weighs_the_representation_loss_of_a_run(mode):
+    """``fm.aux_coeff`` from the config reaches the loss the agent adds to the RL loss: the same
+    transitions, the same weights, a quarter of the coefficient, a quarter of every term."""
+    terms = {}
+    for coeff in (1.0, 0.25):
+        torch.manual_seed(0)  # the self-predictive head starts from the same random weights
+        cfg, env, rep, _ = _agent("task=lift", "object=egg", "fm=on", f"fm.mode={mode}", f"fm.aux_coeff={coeff}")
+        with torch.no_grad():
+            batch = env.rollout(3, break_when_any_done=False)
+            torch.manual_seed(1)
+            out = rep.aux(batch.reshape(-1))
+        terms[coeff] = {k: v for k, v in out.items() if k.startswith("loss_")}
+    assert terms[1.0] and terms[1.0].keys() == terms[0.25].keys()
+    for k, v in terms[1.0].items():
+        assert v.abs() > 0, k
+        torch.testing.assert_close(terms[0.25][k], 0.25 * v, msg=k)
+
+
 def test_self_predictive_loss_and_its_moving_target():
     enc = torch.nn.Sequential(torch.nn.Linear(4, 3), torch.nn.Tanh())
     loss = SelfPredictiveLoss(enc, [("touch", 4)], latent_dim=3, action_dim=2, coeff=2.0, tau=0.25)

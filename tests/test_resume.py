@@ -78,6 +78,24 @@ def test_resume_continues_the_optimizer_and_the_weights(trained, tmp_path):
     assert steps(last) > steps(saved) > 0
 
 
+def test_a_resumed_run_anneals_its_learning_rate_on_the_whole_runs_frames(trained, tmp_path):
+    """PPO's learning rate falls linearly to 0 over the run, ``lr0 * (1 - frames / total_frames)``,
+    the frames counted from the run's start: a run resumed at 2048 frames trains its batch ending
+    at 2560 of 3072 frames at a sixth of lr0, as the uninterrupted run would (counting from the
+    resume, it would train at five sixths, and end the run at a third of lr0 instead of 0)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    again = tmp_path / "resumed"
+    shutil.copytree(trained, again)
+    train_here(again, *SMOKE, "resume=true", "total_frames=3072")
+    lr0 = float(OmegaConf.load(trained / ".hydra" / "config.yaml").algo.optimizer.lr)
+    acc = EventAccumulator(str(again), size_guidance={"scalars": 0})
+    acc.Reload()
+    logged = {e.step: e.value for e in acc.Scalars("loss/lr")}
+    for frames in (2560, 3072):
+        assert logged[frames] == pytest.approx(lr0 * (1 - frames / 3072), rel=1e-5, abs=1e-12), (frames, logged)
+
+
 def test_init_from_starts_from_the_saved_weights(trained, tmp_path):
     """init_from= (a curriculum's next period) starts a new run from the saved policy: with lr = 0
     its weights are exactly the source's; its optimizer starts afresh and its frames from 0."""

@@ -97,6 +97,28 @@ def test_sac_warm_up_ends_at_init_random_frames_even_with_a_smaller_buffer():
     assert len(agent.buffer) == 64
 
 
+@pytest.mark.parametrize(("done", "random_left"), [(0, 96), (64, 32), (96, 0), (160, 0)])
+def test_a_resumed_collector_plays_only_the_warm_ups_random_frames_that_are_left(done, random_left):
+    """SAC's first ``init_random_frames`` frames are random actions, counted over the whole run: a
+    run resumed after the warm-up must not play random actions again (its buffer is refilled from
+    the checkpoint), one resumed during it only the rest."""
+    from hydra import compose, initialize_config_dir
+
+    from torchhand.envs import make_env
+    from torchhand.training.agents import make_agent
+    from torchhand.training.train import make_collector
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["algo=sac", "algo.compile=false", "task=stabilize", "run_dir=/tmp/unused",
+                                           "algo.init_random_frames=96", "algo.frames_per_batch=32"])
+    env = make_env("stabilize", "cube", num_envs=8, max_steps=20)
+    collector = make_collector(cfg, env, make_agent(cfg, env, "state").policy, frames_left=256, frames_done=done)
+    try:
+        assert collector.init_random_frames == random_left  # TorchRL's collector plays these with env.rand_action
+    finally:
+        collector.shutdown()
+
+
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_non_finite_loss_skips_the_step_and_keeps_the_weights(algo):
     """A NaN in a batch (a reward here) must not reach the weights: the step is skipped and counted."""
