@@ -158,6 +158,25 @@ def test_rotate_hand_computed():
     assert out[keys.REWARD].item() == -10 and out[keys.TERMINATED].item()
 
 
+def test_rotate_counts_goals_per_episode():
+    """``n_goals`` (the rotate metric, goals per episode) starts at 0 in every episode and, in a
+    batch, a partial reset restarts only the reset hands' counts."""
+    s = Scripted(RotateTask(HAND, axis="z", seed=1))
+    goal = s.reset(object_pose=pose())[keys.GOAL_QUAT].clone()
+    assert s.step(object_pose=pose(goal))[keys.N_GOALS].item() == 1
+    goal = s.reset(object_pose=pose(goal))[keys.GOAL_QUAT].clone()
+    assert s.td[keys.N_GOALS].item() == 0
+    assert s.step(object_pose=pose(goal))[keys.N_GOALS].item() == 1  # not 2: the last episode's goal is not this one's
+
+    b = Scripted(RotateTask(HAND, axis="z", seed=1), batch_size=(3,))
+    goals = b.reset(object_pose=pose())[keys.GOAL_QUAT].clone()  # one goal per hand
+    poses = torch.stack([pose(g) for g in goals])
+    assert b.step(object_pose=poses)[keys.N_GOALS].flatten().tolist() == [1, 1, 1]
+    b.raw.overrides = {"object_pose": poses}
+    reset = b.env.reset(b.td.set("_reset", torch.tensor([[False], [True], [False]])))
+    assert reset[keys.N_GOALS].flatten().tolist() == [1, 0, 1]
+
+
 def test_rotate_progress_shaping():
     """``progress`` is the angle to the goal closed over a step (rad), 0 by default in the reward."""
     s = Scripted(RotateTask(HAND, axis="z", seed=1, weights={"progress": 2.0}))

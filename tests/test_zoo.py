@@ -76,6 +76,35 @@ def test_zoo_checkpoints_in_the_recipes(tmp_path):
     run_here("collect", f"out={tmp_path / 'data'}", "policy=zoo:lift-cube", "objects=[cube]", "frames=64", "progress=false")
 
 
+def test_export_ships_the_actor_with_its_normalization_and_acts_as_the_run(tmp_path):
+    """``torchhand.zoo.export``: the entry holds the run's actor and its observation statistics (a
+    policy fed observations normalized by other statistics acts differently), loads with
+    ``weights_only=True``, and gives the run's own actions on the same episode."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    train_here(tmp_path / "run", "task=lift", "object=egg", "debug=smoke", "total_frames=1024", "eval_episodes=1",
+               "env.obs_norm=true", "logger=none")
+    ckpt = tmp_path / "run" / "checkpoints" / "last.pt"
+    file = zoo.export(ckpt, "mine", evaluation={"episodes": 1}, out_dir=tmp_path / "zoo")
+    shipped, saved = torch.load(file, weights_only=True), load_checkpoint(ckpt)
+    assert set(shipped["modules"]) == {"actor", "obs_norm"}
+    assert json.loads((tmp_path / "zoo" / "metrics.json").read_text()) == {"mine": {"episodes": 1}}
+
+    def tensors(state, prefix=""):
+        for k, v in state.items():
+            yield from tensors(v, f"{prefix}{k}.") if isinstance(v, dict) else [(prefix + k, v)]
+
+    ours, theirs = dict(tensors(shipped["modules"])), dict(tensors(saved["modules"]["obs_norm"], "obs_norm."))
+    assert {k: v for k, v in ours.items() if k.startswith("obs_norm.")}.keys() == theirs.keys()
+    assert all(torch.equal(ours[k], v) for k, v in theirs.items() if isinstance(v, torch.Tensor))
+    actions = []
+    for source in (ckpt, file):
+        env, policy, _ = load_policy(source, seed=5)
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            actions.append(env.rollout(10, policy)["action"])
+    assert torch.equal(*actions)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", zoo.available())
 def test_recorded_metrics_match_a_re_evaluation(name):
