@@ -65,6 +65,20 @@ def test_applied_action_is_what_the_base_env_received():
     assert td[keys.APPLIED_ACTION].shape == (5, 20)
 
 
+def test_applied_action_at_reset_is_the_control_the_hand_settled_under():
+    """At a reset no action has been sent yet: ``applied_action`` is ``rest_ctrl``, the control the
+    hand settled under (the forward model's first transition of an episode starts from it), not
+    zeros, which are a different posture (the middle of every actuator's range)."""
+    from torchrl.envs import TransformedEnv
+
+    rest = torch.linspace(-0.9, 0.8, 20)
+    env = TransformedEnv(RecordingEnv(rest_ctrl=rest), AppliedAction())
+    td = env.reset()
+    torch.testing.assert_close(td[keys.APPLIED_ACTION], rest)
+    td["action"] = torch.full((20,), 0.3)
+    torch.testing.assert_close(env.step(td)["next", keys.APPLIED_ACTION], torch.full((20,), 0.3))
+
+
 def test_dataset_rows_metadata_and_loading(dataset):
     meta = read_meta(dataset)
     assert meta["layout"][0] == ["touch", 92] and meta["state_dim"] == 245

@@ -248,6 +248,23 @@ def test_stabilize_drives_the_wrist_and_penalises_drops():
     assert out[keys.REWARD].item() == -20 and out[keys.TERMINATED].item()
 
 
+def test_stabilize_keeps_the_shaken_wrist_in_the_action_range():
+    """The walk adds noise to the wrist's target; at the end of its range (the wrist held at +1
+    and -1) the target sent to the hand stays in [-1, 1], where the noise would take it past:
+    the base env's action spec, and a target MuJoCo would clip differently per actuator."""
+    rest = torch.zeros(HAND.nu)
+    rest[torch.as_tensor(HAND.wrist_index)] = torch.tensor([1.0, -1.0])
+    s = Scripted(StabilizeTask(HAND, shake_std=0.5, seed=0), rest_ctrl=rest)
+    s.reset()
+    sent = []
+    for _ in range(20):
+        s.step(action=rest.clone())
+        sent.append(s.raw.received[-1][torch.as_tensor(HAND.wrist_index)])
+    sent = torch.stack(sent)
+    assert sent.abs().max() <= 1.0
+    assert (sent[:, 0] == 1.0).any() and (sent[:, 1] == -1.0).any()  # the noise pushed past both ends
+
+
 # --- weights and the registry -------------------------------------------------------------------
 def test_weights_from_config():
     s = Scripted(ExploreTask(HAND, weights={"novelty": 0.5, "drop": -1.0}))
