@@ -225,6 +225,22 @@ def test_checkpoint_errors(tmp_path, ppo_run):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
+@pytest.mark.parametrize(("field", "other"), [
+    ("task", "rotate"), ("action_dim", 7), ("obs_key", "latent"),
+    ("obs_layout", [["touch", 92], ["object_pose", 7]]),  # the same width elsewhere, other inputs
+    ("fm", "0123abcd"), ("fm_mode", "finetune"),
+])
+def test_a_checkpoint_is_refused_by_an_env_that_differs_in_any_layout_field(field, other):
+    """Every field of the layout is checked, each named in the refusal: a policy loaded into an
+    env whose observation has another layout (same width, other entries) would act on wrong inputs
+    without an error anywhere else."""
+    saved = {"task": "lift", "action_dim": 20, "obs_key": "state", "obs_layout": [["touch", 92], ["object_pose", 13]],
+             "fm": None}
+    check_compatible(saved, dict(saved))  # the same layout passes
+    with pytest.raises(ValueError, match=f"{field}: checkpoint has"):
+        check_compatible(saved, {**saved, field: other})
+
+
 def test_init_from_checks_the_layout(tmp_path, ppo_run):
     run_dir, _ = ppo_run
     ckpt = run_dir / "checkpoints" / "last.pt"

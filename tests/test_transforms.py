@@ -506,3 +506,17 @@ def test_training_envs_normalize_with_stable_vec_norm():
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=["task=rotate", "object=cube", "env.num_envs=2", "env.obs_norm=true"])
     assert isinstance(obs_norm_of(env_from_cfg(cfg, seed=0)), StableVecNorm)
+
+
+def test_encode_puts_the_code_first_and_the_appended_observations_after_it():
+    """The policy's input layout, fixed for every checkpoint that reads a code: ``[code, appended]``
+    (rotate's goal after the code), the code from the layout's observations in their order."""
+    from torchhand.transforms.forward_model import encode
+
+    enc = torch.nn.Linear(5, 3)
+    a, b, goal = torch.randn(4, 2), torch.randn(4, 3), torch.randn(4, 4, dtype=torch.float64)
+    out = encode(enc, [a, b], [goal])
+    torch.testing.assert_close(out[:, :3], enc(torch.cat([a, b], -1)))
+    torch.testing.assert_close(out[:, 3:], goal.float())
+    assert out.dtype == torch.float32
+    torch.testing.assert_close(encode(enc, [a, b]), enc(torch.cat([a, b], -1)))
