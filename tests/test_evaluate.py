@@ -1,5 +1,8 @@
 """Evaluation: a batch of hands plays the episodes, each hand's first episode counted whole."""
 
+import math
+
+import pytest
 import torch
 
 from torchhand import keys
@@ -115,3 +118,12 @@ def test_the_evaluation_env_keeps_the_training_normalization_frozen():
     for k, v in flat(norm.state_dict()).items():
         assert torch.equal(v, trained[k]), f"the evaluation moved the normalization's {k}"
     assert all(torch.equal(v, trained[k]) for k, v in flat(obs_norm_of(train).state_dict()).items())
+
+
+def test_episode_statistics_are_the_mean_and_population_std_of_the_episodes():
+    """eval.json's ``mean``/``std``/``min``/``max`` of an evaluation, on hand-made episode values:
+    the std over the evaluated episodes themselves (ddof 0), as every results table quotes it."""
+    from torchhand.training.evaluate import _stats
+
+    # deviations from the mean 3: -2, -1, 0, 3; squared, 14 over 4 episodes
+    assert _stats([1.0, 2.0, 3.0, 6.0]) == pytest.approx({"mean": 3.0, "std": math.sqrt(14 / 4), "max": 6.0, "min": 1.0})
