@@ -105,12 +105,16 @@ def test_ppo_update_is_the_hand_written_sgd_steps(epochs, max_grad_norm):
 def test_ppo_update_takes_epochs_times_minibatches_optimizer_steps(minibatch, epochs):
     """A batch gives ``epochs * ceil(frames / minibatch_size)`` optimizer steps (the thesis's 4096
     frames in 512-frame minibatches over 10 epochs: 80), every parameter of the actor and the
-    critic stepped by each: Adam's per-parameter step count says how many times it moved."""
+    critic stepped by each: Adam's per-parameter step count says how many times it moved (two
+    batches here). The learning rate is ``lr * (1 - progress)`` at every batch."""
     cfg = _cfg("algo=ppo", "algo.compile=false", f"algo.minibatch_size={minibatch}", f"algo.epochs={epochs}")
     agent = make_agent(cfg, make_env("stabilize", "cube", num_envs=8, max_steps=20), "state")
     _, batch = _ppo_batch(agent)
-    agent.update(batch, progress=0.0, frames=32)
-    steps = epochs * math.ceil(32 / minibatch)
+    lr0 = agent.optimizer.param_groups[0]["lr"]
+    assert agent.update(batch.clone(), progress=0.25, frames=32)["lr"] == pytest.approx(0.75 * lr0)
+    # the schedule is a function of the run's progress, not of the last batch's rate
+    assert agent.update(batch, progress=0.5, frames=64)["lr"] == pytest.approx(0.5 * lr0)
+    steps = 2 * epochs * math.ceil(32 / minibatch)
     for name, module in (("actor", agent.actor), ("critic", agent.critic)):
         counts = {int(agent.optimizer.state[p]["step"]) for p in module.parameters() if p.requires_grad}
         assert counts == {steps}, f"{name}: Adam stepped its parameters {counts} times, the schedule says {steps}"
