@@ -111,6 +111,18 @@ LONGEST_FIRST = ["test_learning.py", "test_training.py", "test_experiments.py", 
                  "test_representations.py"]
 
 
+def state_tensors(state, prefix=""):
+    """A state dict's tensors by dotted name, nested dicts flattened (VecNorm's state nests them),
+    each cloned: a snapshot to compare a later state with."""
+    out = {}
+    for k, v in state.items():
+        if isinstance(v, dict):
+            out.update(state_tensors(v, f"{prefix}{k}."))
+        elif isinstance(v, torch.Tensor):
+            out[prefix + k] = v.clone()
+    return out
+
+
 def pytest_collection_modifyitems(items):
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the order within a file stays

@@ -91,21 +91,13 @@ def test_the_evaluation_env_keeps_the_training_normalization_frozen():
 
     from hydra import compose, initialize_config_dir
 
+    from conftest import state_tensors as flat
     from torchhand.training.envs import env_from_cfg, obs_norm_of
     from torchhand.training.policy import eval_env
 
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=["task=lift", "object=egg", "run_dir=/tmp/unused", "env.num_envs=4",
                                            "env.obs_norm=true"])
-
-    def flat(state, prefix=""):  # the statistics' tensors by name (the state dict nests dicts)
-        out = {}
-        for k, v in state.items():
-            if isinstance(v, dict):
-                out.update(flat(v, f"{prefix}{k}."))
-            elif isinstance(v, torch.Tensor):
-                out[prefix + k] = v.clone()
-        return out
 
     train = env_from_cfg(cfg, seed=0)
     train.rollout(20, break_when_any_done=False)  # statistics away from their initial values

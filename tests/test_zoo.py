@@ -6,7 +6,7 @@ import json
 import pytest
 import torch
 
-from conftest import run_here, train_here
+from conftest import run_here, state_tensors, train_here
 from torchhand import keys, zoo
 from torchhand.training import load_checkpoint, load_policy
 from torchhand.training.evaluate import evaluate_policy
@@ -90,13 +90,9 @@ def test_export_ships_the_actor_with_its_normalization_and_acts_as_the_run(tmp_p
     assert set(shipped["modules"]) == {"actor", "obs_norm"}
     assert json.loads((tmp_path / "zoo" / "metrics.json").read_text()) == {"mine": {"episodes": 1}}
 
-    def tensors(state, prefix=""):
-        for k, v in state.items():
-            yield from tensors(v, f"{prefix}{k}.") if isinstance(v, dict) else [(prefix + k, v)]
-
-    ours, theirs = dict(tensors(shipped["modules"])), dict(tensors(saved["modules"]["obs_norm"], "obs_norm."))
+    ours, theirs = state_tensors(shipped["modules"]), state_tensors(saved["modules"]["obs_norm"], "obs_norm.")
     assert {k: v for k, v in ours.items() if k.startswith("obs_norm.")}.keys() == theirs.keys()
-    assert all(torch.equal(ours[k], v) for k, v in theirs.items() if isinstance(v, torch.Tensor))
+    assert all(torch.equal(ours[k], v) for k, v in theirs.items())
     actions = []
     for source in (ckpt, file):
         env, policy, _ = load_policy(source, seed=5)
