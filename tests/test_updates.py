@@ -28,11 +28,23 @@ def _cfg(*overrides):
         return compose("config", overrides=["task=stabilize", "run_dir=/tmp/unused", *overrides])
 
 
-def _ppo_batch(agent, seed=0):
-    """32 frames (8 hands x 4 steps) with the log-probabilities PPO's ratio needs."""
-    env = make_env("stabilize", "cube", num_envs=8, max_steps=20, seed=seed)
+def _env(**kwargs):
+    return make_env("stabilize", "cube", num_envs=8, max_steps=20, **kwargs)
+
+
+def _batch(agent):
+    """32 frames (8 hands x 4 steps) of the agent's policy, with the log-probabilities PPO's ratio needs."""
     with torch.no_grad():
-        return env, env.rollout(4, agent.policy, break_when_any_done=False)
+        return _env(seed=0).rollout(4, agent.policy, break_when_any_done=False)
+
+
+def _assert_same_steps(before, after, expected, names):
+    """The agent's change of the weights ``names`` is the hand-written one, to a thousandth of its size."""
+    moved = torch.cat([(after[k] - before[k]).flatten() for k in names])
+    wanted = torch.cat([(expected[k] - before[k]).flatten() for k in names])
+    assert (moved - wanted).norm() <= 1e-3 * wanted.norm(), (
+        f"the update differs from the hand-written steps by {float((moved - wanted).norm() / wanted.norm()):.3g} of their size")
+    return wanted
 
 
 # Plain SGD on one minibatch that is the whole batch, no entropy sample (the loss is then a
@@ -61,11 +73,11 @@ def test_ppo_update_is_the_hand_written_sgd_steps(epochs, max_grad_norm):
     leaves the critic's steps at full size (the 0.01 case: every gradient here is larger)."""
     cfg = _cfg(*SGD, f"algo.epochs={epochs}", f"algo.max_grad_norm={max_grad_norm}")
     torch.manual_seed(0)
-    agent = make_agent(cfg, make_env("stabilize", "cube", num_envs=8, max_steps=20), "state")
+    agent = make_agent(cfg, _env(), "state")
     torch.manual_seed(0)
-    ref = make_agent(cfg, make_env("stabilize", "cube", num_envs=8, max_steps=20), "state")
+    ref = make_agent(cfg, _env(), "state")
     assert all(torch.equal(a, b) for a, b in zip(agent.loss.state_dict().values(), ref.loss.state_dict().values()))
-    _, batch = _ppo_batch(agent)
+    batch = _batch(agent)
     before = {k: v.clone() for k, v in agent.loss.state_dict().items()}
 
     progress = 0.25  # the learning rate annealed linearly to 0 at the end of training
@@ -89,13 +101,10 @@ def test_ppo_update_is_the_hand_written_sgd_steps(epochs, max_grad_norm):
 
     after, expected = agent.loss.state_dict(), ref.loss.state_dict()
     keys = [k for k in after if after[k].is_floating_point()]
-    moved = torch.cat([(after[k] - before[k]).flatten() for k in keys])
-    wanted = torch.cat([(expected[k] - before[k]).flatten() for k in keys])
-    assert wanted.norm() > 1e-4 * epochs  # the weights moved (lr * 0.01 per step when clipped)
     # the agent's minibatch is the batch in a shuffled order: its mean differs only by rounding,
     # far below a thousandth of the steps (a dropped zero_grad or a missed clip: tens of percent)
-    assert (moved - wanted).norm() <= 1e-3 * wanted.norm(), (
-        f"the update differs from the hand-written steps by {float((moved - wanted).norm() / wanted.norm()):.3g} of their size")
+    wanted = _assert_same_steps(before, after, expected, keys)
+    assert wanted.norm() > 1e-4 * epochs  # the weights moved (lr * 0.01 per step when clipped)
     for k in keys:  # and parameter by parameter, so that a failure names the one that went wrong
         torch.testing.assert_close(after[k] - before[k], expected[k] - before[k], rtol=1e-3,
                                    atol=1e-3 * float(wanted.abs().max()) + ULPS * float(before[k].abs().max()), msg=lambda m, k=k: f"{k}: {m}")
@@ -108,8 +117,8 @@ def test_ppo_update_takes_epochs_times_minibatches_optimizer_steps(minibatch, ep
     critic stepped by each: Adam's per-parameter step count says how many times it moved (two
     batches here). The learning rate is ``lr * (1 - progress)`` at every batch."""
     cfg = _cfg("algo=ppo", "algo.compile=false", f"algo.minibatch_size={minibatch}", f"algo.epochs={epochs}")
-    agent = make_agent(cfg, make_env("stabilize", "cube", num_envs=8, max_steps=20), "state")
-    _, batch = _ppo_batch(agent)
+    agent = make_agent(cfg, _env(), "state")
+    batch = _batch(agent)
     lr0 = agent.optimizer.param_groups[0]["lr"]
     assert agent.update(batch.clone(), progress=0.25, frames=32)["lr"] == pytest.approx(0.75 * lr0)
     # the schedule is a function of the run's progress, not of the last batch's rate
@@ -135,12 +144,10 @@ def test_sac_update_is_the_hand_written_sgd_steps(max_grad_norm):
     or moves at the wrong rate, a clip of only some gradients, all change the weights."""
     cfg = _cfg(*SAC_SGD, f"algo.max_grad_norm={'null' if max_grad_norm is None else max_grad_norm}")
     torch.manual_seed(0)
-    agent = make_agent(cfg, make_env("stabilize", "cube", num_envs=8, max_steps=20), "state")
+    agent = make_agent(cfg, _env(), "state")
     torch.manual_seed(0)
-    ref = make_agent(cfg, make_env("stabilize", "cube", num_envs=8, max_steps=20), "state")
-    env = make_env("stabilize", "cube", num_envs=8, max_steps=20, seed=0)
-    with torch.no_grad():
-        batch = env.rollout(4, agent.policy, break_when_any_done=False)
+    ref = make_agent(cfg, _env(), "state")
+    batch = _batch(agent)
     before = {k: v.clone() for k, v in agent.loss.state_dict().items()}
 
     seen = []  # (minibatch, random state before the loss) of every step
@@ -180,10 +187,7 @@ def test_sac_update_is_the_hand_written_sgd_steps(max_grad_norm):
     after, expected = agent.loss.state_dict(), ref.loss.state_dict()
     assert after.keys() == expected.keys()
     trained = [k for k in after if "network_params" in k or k == "log_alpha"]  # not the constants (alpha_init, ...)
-    moved = torch.cat([(after[k] - before[k]).flatten() for k in trained])
-    wanted = torch.cat([(expected[k] - before[k]).flatten() for k in trained])
-    assert (moved - wanted).norm() <= 1e-3 * wanted.norm(), (
-        f"the update differs from the hand-written steps by {float((moved - wanted).norm() / wanted.norm()):.3g} of their size")
+    _assert_same_steps(before, after, expected, trained)
     assert any("target_qvalue" in k for k in trained) and "log_alpha" in trained
     for k in after:
         step = expected[k] - before[k]
