@@ -197,3 +197,15 @@ def test_sac_update_is_the_hand_written_sgd_steps(max_grad_norm):
         assert step.abs().max() > 0, f"{k} did not move in the hand-written steps"
         torch.testing.assert_close(after[k] - before[k], step, rtol=1e-3, atol=1e-3 * float(step.abs().max()) + ULPS * float(before[k].abs().max()),
                                    msg=lambda m, k=k: f"{k}: {m}")
+
+
+@pytest.mark.parametrize("num_envs, synergy, act_dim", [(1, "adhoc", 7), (8, "adhoc", 7), (32, "adhoc", 7),
+                                                         (32, "full20", 20)])
+def test_sac_target_entropy_is_one_hands_action_dimension(num_envs, synergy, act_dim):
+    """SAC's ``target_entropy="auto"`` is minus the action dimension of one hand, whatever the batch:
+    torchrl takes the product of the spec's whole shape, which for ``[num_envs, k]`` is num_envs times
+    too low (-224 for 32 hands of 7 synergies), and entropy tuning then drives alpha to zero."""
+    kwargs = {} if num_envs == 1 else {"num_envs": num_envs}
+    env = make_env("stabilize", "cube", synergy=synergy, max_steps=20, **kwargs)
+    agent = make_agent(_cfg("algo=sac", "algo.compile=false"), env, "state")
+    assert float(agent.loss.target_entropy) == -act_dim

@@ -225,6 +225,19 @@ class PPOAgent:
         return stats
 
 
+def hand_action_spec(action_spec):
+    """The action spec of one hand: a batched env's spec is ``[num_envs, k]``, the losses want ``[k]``.
+
+    Examples:
+        >>> from torchrl.data import Bounded
+        >>> hand_action_spec(Bounded(-1.0, 1.0, shape=(32, 7))).shape
+        torch.Size([7])
+        >>> hand_action_spec(Bounded(-1.0, 1.0, shape=(7,))).shape
+        torch.Size([7])
+    """
+    return action_spec[(0,) * (len(action_spec.shape) - 1)]
+
+
 class SACAgent:
     """SACLoss with twin Q networks, SoftUpdate targets and a uniform replay buffer."""
 
@@ -244,7 +257,10 @@ class SACAgent:
         self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes, prefix=rep.prefix if rep is not None else ())
         self.representation, self.aux = rep, None if rep is None else rep.aux
         self.qvalue = make_qvalue(critic_key, critic_dim, act_dim, cfg.hidden_sizes)
-        self.loss = instantiate(cfg.loss)(actor_network=self.actor, qvalue_network=self.qvalue, action_spec=action_spec)
+        # one hand's spec: torchrl's target_entropy="auto" is -prod(action_spec.shape), which for a
+        # batched env's [num_envs, k] spec counts the hands too (-224 for 32 hands of 7 synergies)
+        self.loss = instantiate(cfg.loss)(actor_network=self.actor, qvalue_network=self.qvalue,
+                                          action_spec=hand_action_spec(action_spec))
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
         self.target_update = instantiate(cfg.target_update)(self.loss)
         make_opt = instantiate(cfg.optimizer)
