@@ -119,3 +119,19 @@ def test_episode_statistics_are_the_mean_and_population_std_of_the_episodes():
 
     # deviations from the mean 3: -2, -1, 0, 3; squared, 14 over 4 episodes
     assert _stats([1.0, 2.0, 3.0, 6.0]) == pytest.approx({"mean": 3.0, "std": math.sqrt(14 / 4), "max": 6.0, "min": 1.0})
+
+
+def test_the_random_baseline_is_seeded_per_run(monkeypatch):
+    """A run's random policy draws its actions from the run's evaluation seed, so two seeds of a
+    sweep get two random baselines (one shared action stream gave 0.00847 off the palm twice)."""
+    from omegaconf import OmegaConf
+
+    from torchhand.training import policy as loading
+
+    seen = []
+    monkeypatch.setattr(loading, "eval_env", lambda cfg, train_env, **kw: None)
+    monkeypatch.setattr(loading, "trained_vs_random",
+                        lambda env, policy, episodes, task, *, random_seed=0: seen.append(random_seed))
+    for seed in (0, 1):
+        loading.evaluate_run(OmegaConf.create({"seed": seed, "task": {"name": "lift"}}), None, None, episodes=1)
+    assert seen == [loading.EVAL_SEED_OFFSET, loading.EVAL_SEED_OFFSET + 1]

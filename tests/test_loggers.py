@@ -168,6 +168,21 @@ def test_resumed_run_continues_its_csv_and_wandb_run(tmp_path):
         os.environ.update(saved)
 
 
+def test_wandb_follows_wandb_mode_when_no_mode_is_given(tmp_path, monkeypatch):
+    """Clusters set ``WANDB_MODE=offline``: with no ``logger.mode`` the run follows it (an explicit
+    ``online`` in the config used to override it and fail for want of an API key)."""
+    pytest.importorskip("wandb")
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.delenv("WANDB_API_KEY", raising=False)
+    saved = dict(os.environ)
+    try:
+        train(compose_cfg(*RUN, "logger=wandb", f"run_dir={tmp_path}"))
+        assert list((tmp_path / "wandb").glob("offline-run-*/run-*.wandb"))
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+
+
 def test_none_writes_no_logs(tmp_path):
     train(compose_cfg(*RUN, "logger=none", f"run_dir={tmp_path}"))
     assert not list(tmp_path.glob("events.out.tfevents*")) and not (tmp_path / "csv").exists()
@@ -176,5 +191,5 @@ def test_none_writes_no_logs(tmp_path):
 def test_bad_logger_choices_name_the_options(tmp_path):
     with pytest.raises(ValueError, match="logger='neptune': choose one of tensorboard, csv, wandb, mlflow, none"):
         RunLogger(tmp_path, backend="neptune")
-    with pytest.raises(ValueError, match="logger.mode='airplane': choose one of online, offline, disabled"):
+    with pytest.raises(ValueError, match="logger.mode='airplane': choose one of online, offline, disabled, or null"):
         RunLogger(tmp_path, backend="wandb", options={"mode": "airplane"})

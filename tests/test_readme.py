@@ -38,8 +38,11 @@ def test_demo_rejects_unknown_options():
     assert out.returncode != 0 and "unknown option(s) ['colour']" in out.stderr
 
 
-@pytest.mark.parametrize("snippet", [0, 1])
+def readme_python_blocks():
+    return re.findall(r"```python\n(.+?)\n```", (ROOT / "README.md").read_text(), flags=re.S)
+
+
+@pytest.mark.parametrize("snippet", range(len(readme_python_blocks())))
 def test_readme_python_examples_run(snippet):
-    text = (ROOT / "README.md").read_text()
-    code = re.findall(r"```python\n(.+?)\n```", text, flags=re.S)[snippet]
+    code = readme_python_blocks()[snippet]
     exec(compile(code, f"README.md python block {snippet}", "exec"), {})

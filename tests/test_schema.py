@@ -105,7 +105,7 @@ def test_recipes_print_the_message_without_a_traceback(recipe, tmp_path):
     # Hydra's record of the failed run is in a throwaway directory, not in outputs/ of the clone
     assert (out.hydra_dir / ".hydra" / "overrides.yaml").is_file() and ROOT not in out.hydra_dir.parents
     assert "Traceback" not in out.stderr
-    assert "config error: 2 config values are not allowed:" in out.stderr
+    assert f"{recipe}: 2 config values are not allowed:" in out.stderr
     assert "seed='abc': an integer >= 0" in out.stderr and "env.num_envs=0" in out.stderr
 
 

@@ -57,15 +57,25 @@ def test_ppo_smoke_logs_checkpoints_and_evaluates(ppo_run):
 
 def test_eval_json_and_checkpoint_record_what_reproduces_the_run(ppo_run):
     """Versions, the update thread count (every core without ``torch_threads``), the commit and the
-    CPU are in eval.json and in the checkpoint's meta: what decides whether a rerun is bit-identical."""
+    CPU are in eval.json and in the checkpoint's meta: what decides whether a rerun is bit-identical.
+
+    The versions are the installed distributions' (``importlib.metadata``). A build's local suffix
+    (``2.16.0+cu132``) may be in ``torch.__version__`` and not in the distribution's version (PyPI's
+    CUDA wheels), so the release the code reports is compared without it."""
     import platform
+    from importlib import metadata
 
     import torchrl
+
+    def release(version):  # PEP 440: the local version label follows the "+"
+        return str(version).partition("+")[0]
 
     run_dir, _ = ppo_run
     for recorded in (json.loads((run_dir / "eval.json").read_text())["provenance"],
                      load_checkpoint(run_dir / "checkpoints" / "last.pt")["meta"]["provenance"]):
-        assert recorded["versions"]["torch"] == torch.__version__ and recorded["versions"]["torchrl"] == torchrl.__version__
+        for package, module in (("torch", torch), ("torchrl", torchrl)):
+            assert recorded["versions"][package] == metadata.version(package)
+            assert release(recorded["versions"][package]) == release(module.__version__)
         assert recorded["torch_threads"] == os.cpu_count() and recorded["python"] == platform.python_version()
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
         assert recorded["commit"] == (head or None)
@@ -259,8 +269,10 @@ def test_two_by_two_sweep_and_summary(tmp_path):
     evals = sorted(sweep.rglob("eval.json"))
     assert len(evals) == 4
     out = run([sys.executable, "-m", "recipes.summarize", str(sweep)])
-    assert out.stdout.count("| task=") == 4
+    assert out.stdout.count("| task=") == 4 + 2  # a row per run, then one per config across its two seeds
     assert (sweep / "summary.csv").read_text().count("\n") == 5
+    across = out.stdout.split("Across seeds")[1]
+    assert "| task=lift debug=smoke" in across and "seed=" not in across and "| 2 |" in across
 
 
 def test_two_local_collector_workers(tmp_path):

@@ -184,3 +184,29 @@ def test_shipped_studies_are_valid(name):
         base = trial_config(cfg, [], ROOT / "unused")
         validate_space(cfg.tune.space, base)
     assert base.total_frames == cfg.tune.frames and base.eval_every == cfg.tune.eval_every
+
+
+def test_a_small_one_parameter_study_and_training_with_its_best_trial(tmp_path):
+    """docs/tuning.md's two recipes: a study shrunk to 2 trials that searches the learning rate
+    only (``tune.n_trials``, ``~tune.space '+tune.space={...}'``), then ``recipes.train
+    study=<dir>``, which trains with the best trial's overrides; the user's own overrides win."""
+    from torchhand.experiments.tune import study_overrides
+
+    run_here("tune", "tune=smoke", f"tune_dir={tmp_path}", f"hydra.run.dir={tmp_path / 'h'}", "tune.n_trials=2",
+             "~tune.space", "+tune.space={algo.optimizer.lr: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}}")
+    finished = [t for t in trials(tmp_path) if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+    assert len(finished) == 2 and all(set(t.params) == {"algo.optimizer.lr"} for t in finished)
+    best = study_overrides(tmp_path / "smoke")
+    (lr,) = [float(o.split("=", 1)[1]) for o in best if o.startswith("algo.optimizer.lr=")]
+    assert not any(o.startswith(("algo.epochs=", "synergy=")) for o in best)  # the rest of the space is gone
+
+    out = run_here("train", f"hydra.run.dir={tmp_path / 'r'}", "seed=5", "algo.frames_per_batch=256",
+                   f"study={tmp_path / 'smoke'}", "--cfg", "job")
+    cfg = yaml.safe_load(out.stdout)
+    assert cfg["algo"]["optimizer"]["lr"] == pytest.approx(lr)
+    assert (cfg["task"]["name"], cfg["object"]["name"], cfg["seed"]) == ("lift", "egg", 5)
+    assert cfg["algo"]["frames_per_batch"] == 256  # the study fixes 512: the command line wins
+
+    missing = run_here("train", f"hydra.run.dir={tmp_path / 'r'}", f"study={tmp_path / 'nothing'}", check=False)
+    assert missing.returncode == 2
+    assert "study=" in missing.stderr and "best_overrides.txt" in missing.stderr

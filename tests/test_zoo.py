@@ -9,6 +9,7 @@ import torch
 from conftest import run_here, state_tensors, train_here
 from torchhand import keys, zoo
 from torchhand.training import load_checkpoint, load_policy
+from torchhand.training.envs import obs_norm_of
 from torchhand.training.evaluate import evaluate_policy
 
 
@@ -30,6 +31,55 @@ def test_every_entry_loads_small_and_acts_in_its_env(name):
     assert torch.isfinite(td["next", keys.REWARD]).all() and td["action"].abs().max() <= 1
     recorded = zoo.metrics()[name]
     assert recorded["task"] == payload["meta"]["task"] and recorded["trained"]["episodes"] >= 100
+
+
+def test_a_zoo_policy_acts_in_your_own_script_as_recorded():
+    """``zoo.load(name)`` gives the policy with the env it was trained for (lift-egg: full20 synergy,
+    observation normalization), so a plain ``env.rollout`` reaches the recorded metric: 32
+    episodes of lift-egg (recorded 0.901 +- 0.037 over 1000) have a standard error of 0.0066; the
+    mean must lie within 3 of them. Without the recorded normalization it scored 0.23; on an env of
+    the wrong synergy the actions do not fit at all."""
+    lift = zoo.load("lift-egg", num_envs=32)
+    assert lift.meta["zoo"]["name"] == "lift-egg" and lift.env.batch_size == torch.Size([32])
+    td = lift.env.rollout(100, lift.policy)
+    assert td.shape == torch.Size([32, 100])  # one whole episode per hand
+    recorded = zoo.metrics()["lift-egg"]["trained"]["metric"]
+    se = recorded["std"] / 32**0.5
+    assert abs(td["next", "off_palm"].float().mean().item() - recorded["mean"]) <= 3 * se
+
+
+def test_load_policy_at_the_top_level_takes_paths_and_zoo_names(tmp_path):
+    """``torchhand.load_policy``: a run's checkpoint or a zoo name, on another object if asked; the
+    frozen normalization stays as loaded while it acts; the old ``policy, meta = zoo.load(...)``
+    unpacking still works, with a FutureWarning."""
+    import torchhand
+
+    train_here(tmp_path / "run", "task=lift", "object=egg", "debug=smoke", "total_frames=1024", "eval_episodes=1",
+               "env.obs_norm=true", "logger=none")
+    mine = torchhand.load_policy(tmp_path / "run" / "checkpoints" / "last.pt", object="pen", num_envs=2)
+    assert isinstance(mine, torchhand.LoadedPolicy) and mine.meta["object"] == "egg"
+    assert mine.env.batch_size == torch.Size([2]) and mine.env.base_env.hand.object == "pen"
+    norm = obs_norm_of(mine.env)
+    before = state_tensors(norm.state_dict())
+    mine.env.rollout(10, mine.policy)
+    assert all(torch.equal(state_tensors(norm.state_dict())[k], v) for k, v in before.items())
+    with pytest.warns(FutureWarning, match="use its .policy, .env and .meta"):
+        policy, meta = zoo.load("lift-cube")
+    assert policy is not None and meta["task"] == "lift"
+    with pytest.raises(ValueError, match="num_envs=0"):
+        torchhand.load_policy("zoo:lift-cube", num_envs=0)
+
+
+def test_train_checkpoint_zoo_starts_a_run_from_the_shipped_policy(tmp_path):
+    """``recipes.train checkpoint=zoo:<name>``: a zoo entry has no critic or optimizer to continue,
+    so it starts a new run from the shipped actor as ``init_from=zoo:<name>`` does (with lr=0 the
+    actor stays the shipped one)."""
+    out = train_here(tmp_path / "run", "task=lift", "object=cube", "debug=smoke", "total_frames=1024", "eval_episodes=1",
+                     "checkpoint=zoo:lift-cube", "algo.optimizer.lr=0", "logger=none")
+    assert "checkpoint=zoo:lift-cube starts a new run" in out.stdout
+    continued = load_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt")["modules"]["actor"]
+    shipped = load_checkpoint("zoo:lift-cube")["modules"]["actor"]
+    assert all(torch.equal(v, continued[k]) for k, v in shipped.items())
 
 
 def test_lift_cube_beats_the_random_policy():

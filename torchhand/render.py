@@ -20,6 +20,7 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from torchhand import keys
+from torchhand.errors import UserError
 
 TOUCH_ON = np.array([1.0, 0.0, 0.0, 0.5], dtype=np.float32)  # gymnasium-robotics' touch_color
 TOUCH_OFF = np.array([0.0, 0.5, 0.0, 0.0], dtype=np.float32)  # its notouch_color
@@ -37,7 +38,7 @@ class HandRenderer:
     def __init__(self, env, *, width: int = 480, height: int = 360, camera: str | int | None = None):
         base = env.base_env
         if not hasattr(base, "to_mjdata") or base.batch_size.numel() != 1:
-            raise ValueError("rendering needs an unbatched native-backend env: make_env(..., backend='native') without num_envs")
+            raise UserError("rendering needs an unbatched native-backend env: make_env(..., backend='native') without num_envs")
         self.env, self.base = env, base
         self.model = copy.deepcopy(base.hand.model)  # its own copy: the touch colours are set per frame
         self.data = mujoco.MjData(self.model)
@@ -114,7 +115,7 @@ def write_video(frames: list[np.ndarray], path: str | Path, *, fps: int = 25) ->
             for f in frames:
                 writer.append_data(f)
     else:
-        raise ValueError(f"{path}: write .mp4 or .gif")
+        raise UserError(f"{path}: write .mp4 or .gif")
     tmp.replace(path)
     return path
 
@@ -152,7 +153,7 @@ def _checkpoints(cfg) -> list:
 
     if isinstance(cfg.checkpoint, (list, tuple, ListConfig)):
         if not cfg.checkpoint:
-            raise ValueError("checkpoint=[] names no checkpoint: give one (checkpoint=PATH) or several (checkpoint=[A,B])")
+            raise UserError("checkpoint=[] names no checkpoint: give one (checkpoint=PATH) or several (checkpoint=[A,B])")
         return list(cfg.checkpoint)
     return [cfg.checkpoint] if cfg.checkpoint else []
 
@@ -169,7 +170,7 @@ def render_from_cfg(cfg) -> list[Path]:
     from torchhand.training.policy import load_policy
 
     if cfg.episodes < 1:
-        raise ValueError(f"episodes={cfg.episodes} must be >= 1")
+        raise UserError(f"episodes={cfg.episodes} must be >= 1")
     checkpoints = _checkpoints(cfg)
     panels, names = [], []
     for checkpoint in checkpoints or [None]:
@@ -191,10 +192,12 @@ def render_from_cfg(cfg) -> list[Path]:
     out_dir = Path(cfg.out) if cfg.out else default_dir
     mp4 = cfg.get("mp4", True)
     if not mp4 and not cfg.gif:
-        raise ValueError("mp4=false and gif=false write nothing: keep one of them")
-    written = [write_video(frames, out_dir / f"{name}.mp4", fps=cfg.fps)] if mp4 else []
-    if cfg.gif:
-        written.append(write_video(frames[:: cfg.gif_stride], out_dir / f"{name}.gif", fps=max(1, cfg.fps // cfg.gif_stride)))
-    for p in written:
-        print(f"written {p} ({len(frames)} frames, {cfg.episodes} episodes{f' x {len(panels)} policies' if len(panels) > 1 else ''})")
+        raise UserError("mp4=false and gif=false write nothing: keep one of them")
+    # the GIF keeps every gif_stride-th frame: each file's line says how many frames it holds
+    clips = ([(out_dir / f"{name}.mp4", frames, cfg.fps)] if mp4 else []) + (
+        [(out_dir / f"{name}.gif", frames[:: cfg.gif_stride], max(1, cfg.fps // cfg.gif_stride))] if cfg.gif else [])
+    written = []
+    for path, clip, fps in clips:
+        written.append(write_video(clip, path, fps=fps))
+        print(f"written {path} ({len(clip)} frames, {cfg.episodes} episodes{f' x {len(panels)} policies' if len(panels) > 1 else ''})")
     return written

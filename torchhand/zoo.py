@@ -8,9 +8,11 @@ the command, commit, seed and frames that made it and how to recompute its numbe
 Examples:
     >>> "lift-cube" in available()
     True
-    >>> policy, meta = load("lift-cube")
-    >>> meta["task"], meta["object"], meta["zoo"]["name"]
+    >>> zoo = load("lift-cube", num_envs=2)
+    >>> zoo.meta["task"], zoo.meta["object"], zoo.meta["zoo"]["name"]
     ('lift', 'cube', 'lift-cube')
+    >>> zoo.env.rollout(5, zoo.policy)["next", "off_palm"].shape
+    torch.Size([2, 5, 1])
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import json
 from importlib import resources
 from pathlib import Path
 
+from torchhand.errors import UserError
 from torchhand.training.checkpoint import ZOO_PREFIX, load_checkpoint, run_dir_of, save_checkpoint
 
 ZOO_DIR = Path(str(resources.files("torchhand.models"))) / "zoo"
@@ -34,7 +37,7 @@ def path(name: str) -> Path:
     name = name.removeprefix(ZOO_PREFIX)
     file = ZOO_DIR / f"{name}.pt"
     if not file.is_file():
-        raise ValueError(f"no zoo policy {name!r}; available: {', '.join(available()) or '(none)'} "
+        raise UserError(f"no zoo policy {name!r}; available: {', '.join(available()) or '(none)'} "
                          f"(use checkpoint=zoo:<name>, or a path to a .pt file)")
     return file
 
@@ -44,17 +47,21 @@ def metrics() -> dict:
     return json.loads((ZOO_DIR / "metrics.json").read_text())
 
 
-def load(name: str, *, object: str | None = None, seed: int = 0, episodes: int | None = None):
-    """The policy of zoo entry ``name`` (deterministic under ``ExplorationType.DETERMINISTIC``,
-    as torchhand evaluates) and its metadata (task, object, synergy, frames, config, ``zoo``).
+def load(name: str, *, object: str | None = None, seed: int = 0, num_envs: int | None = None,
+         episodes: int | None = None):
+    """Zoo entry ``name`` ready to act: a :class:`~torchhand.training.policy.LoadedPolicy` with
+    ``.policy`` (deterministic unless an exploration type is set, as torchhand evaluates),
+    ``.env`` (the env it was trained for: its task, synergy, control and frozen observation
+    normalization, on ``object`` if given, ``num_envs`` hands, or a batch sized for evaluating
+    ``episodes`` episodes) and ``.meta`` (task, object, synergy, frames, config, ``zoo``).
 
-    The env it acts in is ``load_policy(f"zoo:{name}")[0]``, or ``make_env`` with the settings in
-    ``meta["config"]`` (its obs normalization is in the policy's entry, loaded by ``load_policy``).
+    ``policy, meta = load(name)`` (what this returned before) still unpacks, with a warning.
     """
-    from torchhand.training.policy import load_policy
+    from torchhand.training.policy import LoadedPolicy, load_policy
 
-    _, policy, payload = load_policy(f"{ZOO_PREFIX}{name}", object=object, seed=seed, episodes=episodes)
-    return policy, payload["meta"]
+    env, policy, payload = load_policy(f"{ZOO_PREFIX}{name.removeprefix(ZOO_PREFIX)}", object=object, seed=seed,
+                                       episodes=episodes, num_envs=num_envs)
+    return LoadedPolicy(policy=policy, env=env, meta=payload["meta"], payload=payload)
 
 
 def export(checkpoint: str | Path, name: str, *, evaluation: dict, out_dir: str | Path = ZOO_DIR) -> Path:

@@ -12,6 +12,7 @@ defaults:
   - tune: null         # recipes.tune: an Optuna study (conf/tune/*.yaml)
   - debug: null        # debug=smoke shrinks everything for tests and quick looks
   - override hydra/launcher: basic
+  - override hydra/job_logging: torchhand   # the run's report into <run_dir>/train.log as well
 
 seed: 0
 total_frames: ${task.total_frames}  # Table 4.3, per task

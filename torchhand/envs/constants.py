@@ -6,6 +6,8 @@ Only names live here; counts, ranges and addresses are read from the MuJoCo mode
 
 from __future__ import annotations
 
+from torchhand.errors import UserError
+
 #: torchhand object name -> the gymnasium-robotics id stem (``HandManipulate<stem>_...``).
 OBJECTS: dict[str, str] = {"cube": "Block", "egg": "Egg", "pen": "Pen"}
 
@@ -44,7 +46,7 @@ PALM_SENSORS = (
 
 
 def check_choice(kind: str, value: str, choices) -> str:
-    """Return ``value`` if it is one of ``choices``, else raise a ``ValueError`` naming them.
+    """Return ``value`` if it is one of ``choices``, else raise a ``UserError`` (a ``ValueError``) naming them.
 
     Examples:
         >>> check_choice("object", "egg", OBJECTS)
@@ -52,9 +54,9 @@ def check_choice(kind: str, value: str, choices) -> str:
         >>> check_choice("object", "ball", OBJECTS)
         Traceback (most recent call last):
         ...
-        ValueError: unknown object 'ball'; choose one of: 'cube', 'egg', 'pen'
+        torchhand.errors.UserError: unknown object 'ball'; choose one of: 'cube', 'egg', 'pen'
     """
     if value not in choices:
         options = ", ".join(repr(c) for c in choices)
-        raise ValueError(f"unknown {kind} {value!r}; choose one of: {options}")
+        raise UserError(f"unknown {kind} {value!r}; choose one of: {options}")
     return value

@@ -32,6 +32,7 @@ import sys
 from pathlib import Path
 
 from torchhand.atomic import write_text_atomic
+from torchhand.errors import UserError
 from torchhand.experiments.report import _interval
 from torchhand.experiments.stats import probability_of_improvement, probability_of_improvement_ci, seed_summary
 
@@ -45,7 +46,7 @@ TOLERANCE = 1e-9
 _SPEC = re.compile(r"^(?P<run>[^/]+)/seed(?P<seed>\d+)$")
 
 
-class CampaignError(ValueError):
+class CampaignError(UserError):
     """A seed spec, run or eval.json the campaign file cannot take; the message says what to fix."""
 
 

@@ -20,12 +20,14 @@ from __future__ import annotations
 
 import datetime
 import os
+import shlex
 import socket
 import time
 from pathlib import Path
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from torchhand.errors import UserError
 from torchhand.experiments.runner import CONF_DIR, _hydra
 
 KINDS = ("float", "int", "categorical")
@@ -33,7 +35,7 @@ KINDS = ("float", "int", "categorical")
 CONF_GROUPS = ("synergy", "algo", "env", "fm", "object", "task")
 
 
-class SearchSpaceError(ValueError):
+class SearchSpaceError(UserError):
     """A search-space entry that names no config key, or a range its type cannot take."""
 
 
@@ -285,6 +287,33 @@ def run_study(cfg: DictConfig) -> Path:
     return root
 
 
+def study_overrides(study: str | Path) -> list[str]:
+    """The best trial's overrides of a study (``recipes.train study=<dir>``): its fixed overrides
+    and the trial's values, as the study's ``best_overrides.txt`` lists them. ``study`` is the
+    study's directory (``tune/<name>``) or that file.
+
+    Examples:
+        >>> import tempfile
+        >>> d = Path(tempfile.mkdtemp())
+        >>> _ = (d / "best_overrides.txt").write_text("task=lift synergy=full20 'algo.hidden_sizes=[64, 64]'\\n")
+        >>> study_overrides(d)
+        ['task=lift', 'synergy=full20', 'algo.hidden_sizes=[64, 64]']
+    """
+    path = Path(study)
+    file = path / "best_overrides.txt" if path.is_dir() else path
+    if not file.is_file():
+        hint = ("the study has no complete trial yet (it writes best_overrides.txt when one completes)" if path.is_dir()
+                else "pass a study's directory (tune/<name>, as recipes.tune writes it) or its best_overrides.txt")
+        raise UserError(f"study={study}: no {file}; {hint}")
+    try:
+        overrides = shlex.split(file.read_text())
+    except ValueError as err:
+        raise UserError(f"study={study}: {file} is not a list of overrides ({err})") from None
+    if not overrides or not all("=" in o for o in overrides):
+        raise UserError(f"study={study}: {file} is not a list of key=value overrides")
+    return overrides
+
+
 def write_summary(study, root: Path, t: DictConfig, top: int = 10) -> None:
     """``best.yaml`` / ``best_overrides.txt`` (the best trial, ready to use), ``top_trials.md`` and
     Optuna's history and importance plots (matplotlib PNGs)."""
@@ -300,7 +329,9 @@ def write_summary(study, root: Path, t: DictConfig, top: int = 10) -> None:
     ranked = sorted(complete, key=lambda tr: sign * tr.value)
     best = ranked[0]
     overrides = list(best.user_attrs.get("overrides", []))
-    write_text_atomic(root / "best_overrides.txt", " ".join([*t.overrides, *overrides]) + "\n")
+    # shell-quoted (a value with a space stays one override): `recipes.train study=<dir>` and
+    # `$(cat best_overrides.txt)` both read it back with shell rules
+    write_text_atomic(root / "best_overrides.txt", shlex.join([*t.overrides, *overrides]) + "\n")
     write_text_atomic(root / "best.yaml", best_yaml(overrides, t, best))
     counts = {s.name.lower(): sum(tr.state == s for tr in study.get_trials(deepcopy=False)) for s in TrialState}
     lines = [f"# study {t.name}: {len(complete)} complete of {sum(counts.values())} trials "
@@ -317,7 +348,7 @@ def write_summary(study, root: Path, t: DictConfig, top: int = 10) -> None:
 
 def best_yaml(overrides: list[str], t: DictConfig, best) -> str:
     """The best trial as a ``# @package _global_`` config: group choices as ``defaults`` overrides,
-    values as nested keys. Use it as ``python -m recipes.train +tuned=<file>`` or copy its values."""
+    values as nested keys. Copy its values into a config of your own; ``recipes.train study=<dir>`` trains with them directly."""
     import yaml
 
     groups, values = [], {}

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import torch
 
+from torchhand.errors import CheckpointNotFound, NotACheckpoint, UserError
+
 CHECKPOINT_VERSION = 1
 #: ``checkpoint=zoo:<name>`` names a policy shipped with torchhand (torchhand.zoo)
 ZOO_PREFIX = "zoo:"
@@ -56,25 +58,33 @@ def load_checkpoint(path: str | Path) -> dict:
         path = zoo_path(str(path))
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(
-            f"no checkpoint at {path}: pass the path of a .pt file under a run's checkpoints/ directory"
+        raise CheckpointNotFound(
+            f"no checkpoint at {path}: pass the path of a .pt file under a run's checkpoints/ directory, "
+            f"or zoo:<name> for a shipped policy"
         )
+    with open(path, "rb") as f:
+        head = f.read(4)
+    # torch.save writes a zip archive; anything else (another tool's file, random bytes) would
+    # otherwise surface as an unpickling error about weights_only, which misleads
+    if head != b"PK\x03\x04":
+        raise NotACheckpoint(f"{path} is not a torch checkpoint (torch.save writes a zip archive; this file is not one): "
+                             f"pass a .pt file that torchhand wrote")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:
         if "weights_only" in str(err).lower() or "weights only" in str(err).lower():
-            raise ValueError(
+            raise NotACheckpoint(
                 f"{path} holds objects other than tensors, numbers and strings; torchhand never unpickles "
                 f"arbitrary objects (weights_only=True): load only checkpoints torchhand wrote"
             ) from None
-        raise ValueError(f"checkpoint {path} is truncated or corrupted ({err}); use an earlier one from {path.parent} or retrain") from None
+        raise NotACheckpoint(f"checkpoint {path} is truncated or corrupted ({err}); use an earlier one from {path.parent} or retrain") from None
     except (RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError) as err:
-        raise ValueError(
+        raise NotACheckpoint(
             f"checkpoint {path} is truncated or corrupted ({type(err).__name__}: {str(err)[:200]}); "
             f"use an earlier one from {path.parent} or retrain"
         ) from None
     if not isinstance(payload, dict) or "meta" not in payload or "modules" not in payload:
-        raise ValueError(f"{path} is not a torchhand checkpoint (no 'meta'/'modules' entries)")
+        raise NotACheckpoint(f"{path} is not a torchhand checkpoint (no 'meta'/'modules' entries)")
     return payload
 
 
@@ -117,7 +127,7 @@ def run_dir_of(checkpoint, default_root: str | Path = "outputs") -> Path:
     return Path(checkpoint).resolve().parent.parent
 
 
-class CheckpointMismatch(ValueError):
+class CheckpointMismatch(UserError):
     """A checkpoint that does not fit the run that loads it (its env layout or its networks): the
     message names what differs and what to pass; the recipes print it without a traceback."""
 

@@ -94,9 +94,11 @@ def _wandb_logger(run_dir: Path, options: Mapping[str, Any], name: str, resuming
     from torchrl.record.loggers import WandbLogger
 
     os.environ.setdefault("WANDB_SILENT", "true")  # W&B's banner would interleave with the progress bar
-    mode = options.get("mode", "online")
-    if mode not in WANDB_MODES:
-        raise ValueError(f"logger.mode={mode!r}: choose one of {', '.join(WANDB_MODES)}")
+    # No mode given: W&B decides (WANDB_MODE, as clusters set it, else online); passing "online"
+    # explicitly would override a user's WANDB_MODE=offline and fail without an API key.
+    mode = options.get("mode")
+    if mode is not None and mode not in WANDB_MODES:
+        raise ValueError(f"logger.mode={mode!r}: choose one of {', '.join(WANDB_MODES)}, or null for W&B's own choice")
     # One W&B run per torchhand run: its id is kept in the run directory, so resume=true (or a
     # preempted job started again) continues the same W&B run instead of opening a new one.
     id_file = run_dir / _WANDB_ID_FILE
@@ -110,7 +112,7 @@ def _wandb_logger(run_dir: Path, options: Mapping[str, Any], name: str, resuming
     return WandbLogger(
         exp_name=name, offline=mode == "offline", save_dir=str(run_dir), id=run_id,
         project=options.get("project") or "torchhand", group=options.get("group"), tags=tags or None,
-        mode=mode, log_env_packages=False,
+        log_env_packages=False, **({} if mode is None else {"mode": mode}),
     )
 
 

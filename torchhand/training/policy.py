@@ -6,15 +6,18 @@ all import it and nothing imports the training loop back.
 from __future__ import annotations
 
 import json
+import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from torchhand.errors import UserError, named
 from torchhand.training.agents import make_agent
 from torchhand.training.checkpoint import CheckpointMismatch, check_compatible, load_checkpoint, run_dir_of
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
-from torchhand.training.representation import make_representation
 from torchhand.training.evaluate import evaluate_policy, format_table, trained_vs_random, write_eval
+from torchhand.training.representation import make_representation
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
 
@@ -25,7 +28,7 @@ def load_policy_into(payload: dict, agent, env, *, with_optimizers: bool) -> Non
     Without optimizers (a policy to act with, or a new run's start) only the actor is required.
     """
     if "actor" not in payload["modules"]:
-        raise ValueError("the checkpoint has no actor: it is not a controller checkpoint (a forward model?)")
+        raise UserError("the checkpoint has no actor: it is not a controller checkpoint (a forward model?)")
     for name, module in agent.modules().items():
         if name not in payload["modules"] and not with_optimizers:
             continue  # a zoo policy has its actor only: the rest starts fresh (init_from=zoo:<name>)
@@ -71,7 +74,11 @@ def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None 
 
 def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
     """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
-    return trained_vs_random(eval_env(cfg, train_env, object=object, episodes=episodes), policy, episodes, cfg.task.name)
+    # the random policy's actions are seeded per run too (the run's evaluation seed): with one
+    # action stream for every run, a sweep's random baselines differed only through the starts
+    seed = int(cfg.seed) + EVAL_SEED_OFFSET
+    return trained_vs_random(eval_env(cfg, train_env, object=object, episodes=episodes), policy, episodes, cfg.task.name,
+                             random_seed=seed)
 
 
 def _eval_batch(cfg, episodes: int | None) -> int:
@@ -82,18 +89,23 @@ def _eval_batch(cfg, episodes: int | None) -> int:
 
 
 def load_policy(
-    checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False, episodes: int | None = None
+    checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False, episodes: int | None = None,
+    num_envs: int | None = None,
 ):
     """A checkpoint's policy and an env for it (its task, synergy and frozen obs normalization).
 
     Returns ``(env, policy, payload)``; ``object`` defaults to the one it was trained on;
     ``batched=True`` builds the config's batch of hands, ``episodes`` a batch sized for evaluating
-    that many episodes (at most the config's ``env.num_envs``).
+    that many episodes (at most the config's ``env.num_envs``), ``num_envs`` that many hands.
     """
-    payload = load_checkpoint(checkpoint)
+    with named("checkpoint", checkpoint):  # the commands' key for it: the message names what to change
+        payload = load_checkpoint(checkpoint)
     cfg = OmegaConf.create(payload["meta"]["config"])
     cfg.seed = seed
-    num_envs = _eval_batch(cfg, episodes) if episodes is not None else None
+    if num_envs is not None and (isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1):
+        raise UserError(f"num_envs={num_envs!r}: an integer >= 1 (hands stepped together), or None for one hand")
+    if num_envs is None and episodes is not None:
+        num_envs = _eval_batch(cfg, episodes)
     batched = batched or (num_envs or 1) > 1
     env = env_from_cfg(cfg, object=object or cfg.object.name, seed=seed, batched=batched, num_envs=num_envs)
     representation = make_representation(cfg, env)
@@ -106,7 +118,49 @@ def load_policy(
     return env, agent.policy, payload
 
 
-class EvaluationExists(ValueError):
+@dataclass(frozen=True)
+class LoadedPolicy:
+    """A trained policy with the env it was trained for, ready to act: ``env.rollout(100, policy)``.
+
+    ``env`` is ``make_env`` with the run's recorded task, synergy, control, touch mode, state
+    layout and forward-model encoding, and its observation normalization loaded from the
+    checkpoint and frozen; ``policy`` acts deterministically (the mode of its tanh-Gaussian) unless
+    an exploration type is set (a collector sets ``RANDOM``); ``meta`` is the checkpoint's metadata
+    (task, object, algo, synergy, frames, the resolved config, ``zoo`` for a shipped policy);
+    ``payload`` the whole checkpoint.
+    """
+
+    policy: object
+    env: object
+    meta: dict
+    payload: dict = field(repr=False)
+
+    def __iter__(self):
+        # torchhand.zoo.load returned (policy, meta) before it returned the env as well:
+        # unpacking a result keeps working, with a warning
+        warnings.warn("unpacking a loaded policy as (policy, meta) is deprecated: use its .policy, .env and .meta",
+                      FutureWarning, stacklevel=2)
+        return iter((self.policy, self.meta))
+
+
+def load(checkpoint: str | Path, *, object: str | None = None, seed: int = 0, num_envs: int | None = None) -> LoadedPolicy:
+    """The policy of ``checkpoint`` (a path or ``zoo:<name>``) in the env it was trained for
+    (``object``: another object than its own; ``num_envs``: that many hands stepped together,
+    default one). ``torchhand.load_policy`` and ``torchhand.zoo.load`` are this function.
+
+    Examples:
+        >>> import torchhand
+        >>> loaded = torchhand.load_policy("zoo:lift-egg", num_envs=4)
+        >>> loaded.meta["task"], loaded.env.batch_size
+        ('lift', torch.Size([4]))
+        >>> loaded.env.rollout(3, loaded.policy)["action"].shape  # the 20 actuator targets it was trained on
+        torch.Size([4, 3, 20])
+    """
+    env, policy, payload = load_policy(checkpoint, object=object, seed=seed, num_envs=num_envs)
+    return LoadedPolicy(policy=policy, env=env, meta=payload["meta"], payload=payload)
+
+
+class EvaluationExists(UserError):
     """``eval.json`` already holds an evaluation that this one would replace (another episode count)."""
 
 
@@ -141,7 +195,7 @@ def evaluate_checkpoint(
     path = Path(out) if out else run_dir_of(checkpoint) / "eval.json"
     if not overwrite:
         _refuse_to_replace(path, object, episodes)
-    results = trained_vs_random(env, policy, episodes, cfg.task.name) if random else {
+    results = trained_vs_random(env, policy, episodes, cfg.task.name, random_seed=seed) if random else {
         "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
     write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"],
                trained_with=payload["meta"].get("provenance"))

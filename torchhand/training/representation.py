@@ -27,6 +27,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from torchhand import keys
+from torchhand.errors import UserError
 from torchhand.transforms.forward_model import encode
 
 FM_MODES = ("frozen", "finetune", "auxiliary", "self_predictive")
@@ -43,14 +44,14 @@ def fm_mode(cfg: DictConfig) -> str | None:
         return None
     mode = cfg.fm.get("mode", "frozen") or "frozen"
     if mode not in FM_MODES:
-        raise ValueError(f"fm.mode={mode!r}: choose one of {', '.join(FM_MODES)} (docs/representations.md)")
+        raise UserError(f"fm.mode={mode!r}: choose one of {', '.join(FM_MODES)} (docs/representations.md)")
     return mode
 
 
 def fm_inputs(cfg: DictConfig) -> str:
     inputs = cfg.fm.get("inputs", "latent") or "latent"
     if inputs not in FM_INPUTS:
-        raise ValueError(f"fm.inputs={inputs!r}: choose one of {', '.join(FM_INPUTS)} (the code alone, or beside the state)")
+        raise UserError(f"fm.inputs={inputs!r}: choose one of {', '.join(FM_INPUTS)} (the code alone, or beside the state)")
     return inputs
 
 
@@ -63,7 +64,7 @@ def fm_critic(cfg: DictConfig) -> str:
         sac = cfg.get("algo") is not None and cfg.algo.get("agent", cfg.algo.get("name")) == "sac"
         return "latent" if fm_mode(cfg) in SHARED and not sac else "state"
     if critic not in FM_CRITICS:
-        raise ValueError(f"fm.critic={critic!r}: choose 'state' (the critic sees the state) or 'latent' (the code, as the policy)")
+        raise UserError(f"fm.critic={critic!r}: choose 'state' (the critic sees the state) or 'latent' (the code, as the policy)")
     return critic
 
 

@@ -31,10 +31,13 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from torchhand.envs.constants import OBJECTS
+from torchhand.errors import UserError
+from torchhand.tasks import TASKS
 from torchhand.training.representation import FM_CRITICS, FM_INPUTS, FM_MODES
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError):
     """A config value of the wrong type or out of range (every such value, one per line)."""
 
 
@@ -164,6 +167,31 @@ RULES: dict[str, Rule] = {
 }
 
 
+#: ``recipes.evaluate``'s config (conf/evaluate/evaluate.yaml)
+_OBJECT = Rule("choice", "the object; null: the checkpoint's own", "egg", nullable=True, choices=tuple(OBJECTS))
+
+EVALUATE_RULES: dict[str, Rule] = {
+    "object": _OBJECT,
+    "seed": _int("the evaluation's random seed", 0, 0),
+    "episodes": _int("episodes per policy", 100, 1),
+    "overwrite": _bool("replace an evaluation of another episode count"),
+}
+
+#: ``recipes.render``'s config (conf/render/render.yaml)
+RENDER_RULES: dict[str, Rule] = {
+    "object": _OBJECT,
+    "task": _choice("the random policy's task", tuple(sorted(TASKS))),
+    "seed": _int("the episodes' random seed", 0, 0),
+    "episodes": _int("episodes per policy", 3, 1),
+    "max_steps": _int("steps per episode, at most", 1000, 1),
+    "width": _int("frame width in pixels (at most the model's offscreen buffer, 640)", 480, 1, high=640),
+    "height": _int("frame height in pixels (at most the model's offscreen buffer, 480)", 360, 1, high=480),
+    "fps": _int("frames per second of the video", 25, 1),
+    "gif_stride": _int("every n-th frame in the GIF", 2, 1),
+    "mp4": _bool("write an MP4"),
+    "gif": _bool("write a GIF"),
+}
+
 _MISSING = object()
 
 
@@ -188,12 +216,13 @@ def _select(cfg: DictConfig, key: str):
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_list(value) else value
 
 
-def validate(cfg: DictConfig) -> None:
-    """Raise :class:`ConfigError` listing every value of ``cfg`` that :data:`RULES` does not allow."""
-    found = problems(cfg)
+def validate(cfg: DictConfig, rules: dict[str, Rule] | None = None) -> None:
+    """Raise :class:`ConfigError` listing every value of ``cfg`` that ``rules`` (default
+    :data:`RULES`, the training config's) does not allow."""
+    found = problems(cfg, rules)
     if found:
         head = "1 config value is not allowed" if len(found) == 1 else f"{len(found)} config values are not allowed"
         raise ConfigError(f"{head}:\n  " + "\n  ".join(found))
 
 
-__all__ = ["ConfigError", "RULES", "Rule", "problems", "validate"]
+__all__ = ["ConfigError", "EVALUATE_RULES", "RENDER_RULES", "RULES", "Rule", "problems", "validate"]

@@ -6,6 +6,7 @@ No Hydra import here: ``recipes/train.py`` composes the config and calls this; t
 from __future__ import annotations
 
 import functools
+import logging
 import os
 import signal
 import sys
@@ -14,25 +15,48 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tqdm import tqdm
 from torchrl.collectors import Collector
+from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from torchhand import keys
 from torchhand.data import TransitionWriter, transitions_from_batch
+from torchhand.errors import CheckpointNotFound, UserError, with_key
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
 from torchhand.training.agents import agent_kind, make_agent
-from torchhand.training.checkpoint import check_compatible, check_same_recipe, load_checkpoint, load_replay, save_checkpoint, save_replay
+from torchhand.training.checkpoint import (
+    check_compatible,
+    check_same_recipe,
+    is_zoo,
+    load_checkpoint,
+    load_replay,
+    save_checkpoint,
+    save_replay,
+)
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
-from torchhand.training.representation import make_representation
 from torchhand.training.evaluate import evaluate_policy, format_table, write_eval
 from torchhand.training.health import action_saturation, is_finite_state
 from torchhand.training.interrupt import GracefulStop, Interrupted
-from torchhand.training.policy import eval_env, evaluate_run, load_policy_into
 from torchhand.training.logging import make_run_logger
+from torchhand.training.policy import eval_env, evaluate_run, load_policy_into
+from torchhand.training.representation import make_representation
 from torchhand.training.schema import validate
 from torchhand.transforms import state_layout_of
+
+
+#: what a run reports (printed, and logged here: Hydra's config for the commands sends this
+#: logger to <run_dir>/train.log, so the log file holds the run's story and its results)
+report_log = logging.getLogger("torchhand.report")
+
+
+def report(text: str, *, stderr: bool = False) -> None:
+    """Print ``text`` (to stderr with ``stderr=True``) and log it to ``torchhand.report``."""
+    print(text, file=sys.stderr if stderr else sys.stdout, flush=True)
+    for line in text.strip("\n").splitlines():
+        report_log.info(line)
+
 
 def _torch_threads(cfg, collecting: bool) -> None:
     """While the native backend collects, its rollout pool has the cores and torch (a small MLP
@@ -67,7 +91,7 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Coll
         return Collector(env, policy, **common)
     if cfg.env.obs_norm:
         what = f"collector.num_workers={workers}" if sync else "collector.sync=false"
-        raise ValueError(
+        raise UserError(
             f"{what} with env.obs_norm=true: each worker process would keep its own normalization "
             f"statistics, which the checkpoint and the evaluation would not see; set env.obs_norm=false"
             + (" (or num_workers=1)" if sync else " (or collector.sync=true)")
@@ -153,16 +177,28 @@ def _payload(cfg, agent, env, frames: int) -> dict:
 def _resolve_start(cfg) -> tuple[Run, Path | None]:
     if cfg.checkpoint:
         path = Path(cfg.checkpoint)
+        if not path.is_file():
+            raise CheckpointNotFound(
+                f"checkpoint={cfg.checkpoint}: no checkpoint at {path}; pass a run's checkpoints/last.pt (or "
+                f"frames_*.pt) to continue it, zoo:<name> or init_from=PATH to start a new run from a policy")
         return Run(path.resolve().parent.parent), path  # continue in the checkpoint's own run
     run = Run(cfg.run_dir)
     if cfg.resume:
         if not run.last.is_file():
-            raise FileNotFoundError(
+            raise CheckpointNotFound(
                 f"resume=true but there is no {run.last}; set run_dir (or hydra.run.dir) to the run to "
                 f"continue, pass checkpoint=PATH, or drop resume=true to start afresh"
             )
         return run, run.last
     return run, None
+
+
+def _load_start(key: str, value, checkpoint) -> dict:
+    """``load_checkpoint`` with the override that named the file (``key=value``) in front of any error about it."""
+    try:
+        return load_checkpoint(checkpoint)
+    except UserError as err:
+        raise with_key(key, value, err) from None
 
 
 def train(cfg: DictConfig, *, on_eval=None) -> dict:
@@ -182,13 +218,22 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     validate(cfg)
     agent_kind(cfg.algo)  # an unknown algo fails here, before fit_budget sizes batches per agent
     cfg, notes = fit_budget(cfg)
+    if is_zoo(cfg.checkpoint):
+        # a zoo entry is a policy alone (no critic, no optimizer, no run directory to continue in):
+        # checkpoint=zoo:<name> starts a new run from it, as init_from=zoo:<name> does
+        if cfg.init_from:
+            raise UserError(f"checkpoint={cfg.checkpoint} and init_from={cfg.init_from}: give one start, not both")
+        cfg.init_from, cfg.checkpoint = cfg.checkpoint, None
+        report(f"checkpoint={cfg.init_from} starts a new run from the shipped policy (as init_from={cfg.init_from})")
     # what reproduces the numbers: versions, the commit imported, the update thread count
     started_with = provenance(torch_threads=update_threads(cfg))
     run, resume_from = _resolve_start(cfg)
     torch.manual_seed(cfg.seed)
     task = cfg.task.name
 
-    payload = load_checkpoint(resume_from) if resume_from else None
+    payload = None
+    if resume_from:
+        payload = _load_start("checkpoint", cfg.checkpoint, resume_from) if cfg.checkpoint else _load_start("resume", "true", resume_from)
     frames = start_frames = int(payload["meta"]["frames"]) if payload else 0
     if payload:  # before anything is built: a refused resume costs nothing and names the overrides to pass
         check_same_recipe(payload["meta"], cfg)
@@ -203,7 +248,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         torch.set_rng_state(payload["rng"]["torch"])
         _load_replay(agent, run, frames)
     elif cfg.init_from:
-        start = load_checkpoint(cfg.init_from)
+        start = _load_start("init_from", cfg.init_from, cfg.init_from)
         check_compatible(start["meta"], current, source=f"init_from checkpoint {cfg.init_from}")
         load_policy_into(start, agent, env, with_optimizers=False)
 
@@ -229,6 +274,10 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
             stop.__exit__()
             raise
         bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
+        # log lines written while the bar is drawn (torchrl's INFO at the first replay-buffer write,
+        # MuJoCo's warnings) go above the bar instead of through it
+        quiet_bar = logging_redirect_tqdm(loggers=[logging.getLogger("torchrl"), logging.getLogger()])
+        quiet_bar.__enter__()
         try:
             _torch_threads(cfg, collecting=True)
             t0 = time.perf_counter()
@@ -236,6 +285,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
                 t1 = time.perf_counter()
                 _torch_threads(cfg, collecting=False)
                 frames += batch.numel()
+                bar.update(batch.numel())  # before a stop ends the loop: the bar shows what the stop message says
                 losses = agent.update(batch, progress=frames / total, frames=frames)
                 t2 = time.perf_counter()
                 collector.update_policy_weights_()
@@ -269,10 +319,9 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
                 agent.guard.check(cfg.get("max_skipped_updates", 50), last_good)
                 if stop.requested and frames < total:
                     name = signal.Signals(stop.signum).name
-                    print(f"\n{name}: stopped at {frames} of {total} frames, checkpoint {last_good}. Resume with:\n"
-                          f"  {resume_command(cfg, run)}", file=sys.stderr, flush=True)
+                    report(f"\n{name}: stopped at {frames} of {total} frames, checkpoint {last_good}. Resume with:\n"
+                           f"  {resume_command(cfg, run)}", stderr=True)
                     raise Interrupted(128 + stop.signum)
-                bar.update(batch.numel())
                 bar.set_postfix(
                     fps=f"{fps:.0f}",
                     reward=f"{stats.get('train/episode_reward', float('nan')):.2f}",
@@ -287,6 +336,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
             raise
         finally:
             stop.__exit__()
+            quiet_bar.__exit__(None, None, None)
             bar.close()
             _torch_threads(cfg, collecting=False)
             collector.shutdown()
@@ -387,17 +437,17 @@ def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
     mp4 = write_video(shots, run.dir / "videos" / f"eval_{frames:09d}.mp4")
     gif = write_video(shots[::2], run.dir / "videos" / f"eval_{frames:09d}.gif", fps=12)
     logger.gif("eval/video", gif.read_bytes(), shots[0].shape, frames, path=gif)
-    print(f"  video: {mp4}")
+    report(f"  video: {mp4}")
 
 
 def _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results) -> None:
     fps = frames / elapsed if elapsed > 0 and collect_time > 0 else float("nan")
-    print(f"\n=== {cfg.task.name} / {cfg.object.name} / {cfg.algo.name} / synergy={cfg.synergy.name} / fm={'on' if cfg.fm.enabled else 'off'} ===")
-    print(f"frames {frames}   time {elapsed:.0f} s   {fps:.0f} frames/s   (collect {collect_time:.0f} s, update {update_time:.0f} s)")
+    report(f"\n=== {cfg.task.name} / {cfg.object.name} / {cfg.algo.name} / synergy={cfg.synergy.name} / fm={'on' if cfg.fm.enabled else 'off'} ===")
+    report(f"frames {frames}   time {elapsed:.0f} s   {fps:.0f} frames/s   (collect {collect_time:.0f} s, update {update_time:.0f} s)")
     if notes:
-        print("fitted to the budget: " + "; ".join(notes))
-    print(f"\n{format_table(cfg.task.name, results)}\n")
-    print(f"run directory: {run.dir}\n  checkpoints: {run.checkpoints}\n  evaluation: {run.eval_json}")
-    where = {"tensorboard": f"tensorboard --logdir {run.dir}", "csv": f"{run.dir / 'csv'}", "wandb": f"W&B ({cfg.logger.get('mode', 'online')}), files in {run.dir / 'wandb'}",
+        report("fitted to the budget: " + "; ".join(notes))
+    report(f"\n{format_table(cfg.task.name, results)}\n")
+    report(f"run directory: {run.dir}\n  checkpoints: {run.checkpoints}\n  evaluation: {run.eval_json}")
+    where = {"tensorboard": f"tensorboard --logdir {run.dir}", "csv": f"{run.dir / 'csv'}", "wandb": f"W&B ({cfg.logger.get('mode') or os.environ.get('WANDB_MODE', 'online')}), files in {run.dir / 'wandb'}",
              "mlflow": f"MLflow, {cfg.logger.get('tracking_uri') or 'sqlite:///' + str(run.dir / 'mlflow.db')}", "none": "(logging off)"}
-    print(f"  logs: {where.get(cfg.logger.backend, cfg.logger.backend)}")
+    report(f"  logs: {where.get(cfg.logger.backend, cfg.logger.backend)}")

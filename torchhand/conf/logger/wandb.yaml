@@ -4,4 +4,4 @@ backend: wandb
 project: torchhand
 group: null          # e.g. the experiment's name, to group its seeds
 tags: []
-mode: online         # online | offline (no network; `wandb sync <run_dir>/wandb/offline-run-*` later) | disabled
+mode: null           # null: W&B's own choice (WANDB_MODE, else online); online | offline (no network; `wandb sync <run_dir>/wandb/offline-run-*` later) | disabled

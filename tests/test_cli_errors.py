@@ -1,0 +1,115 @@
+"""The commands as a user runs them: Hydra's own flags anywhere, and one error path for mistakes.
+
+Every ``python -m recipes.*`` and ``torchhand-*`` command answers bad input with one line naming
+the key that was wrong (``<command>: key=value: ...``), exit status 2 and no Python traceback;
+``--cfg job``, ``--help`` and ``--info`` work after an override, as they do in any Hydra app.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: the installed console scripts sit beside the interpreter that runs the tests (pip install -e .)
+SCRIPTS = Path(sys.executable).parent
+
+
+def _run(command, *args, cwd=None, timeout=300):
+    """``python -m recipes.<command> args`` (``command`` a recipe, run in the clone) or
+    ``torchhand-<command> args`` (from ``cwd``, any directory)."""
+    if command.startswith("torchhand-"):
+        exe = shutil.which(command, path=str(SCRIPTS)) or shutil.which(command)
+        if exe is None:
+            pytest.skip(f"{command} is not installed (pip install -e .)")
+        argv = [exe, *args]
+    else:
+        argv, cwd = [sys.executable, "-m", f"recipes.{command}", *args], ROOT
+    return subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout, env={**os.environ})
+
+
+@pytest.fixture(scope="module")
+def random_bytes(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bad") / "random.pt"
+    path.write_bytes(os.urandom(4096))
+    return path
+
+
+#: (command, its overrides, the key the message must name, a phrase of the message)
+BAD_INPUT = [
+    ("train", ["checkpoint=does/not/exist.pt"], "checkpoint=does/not/exist.pt", "no checkpoint at"),
+    ("train", ["init_from=zoo:nope", "debug=smoke"], "init_from=zoo:nope", "no zoo policy 'nope'"),
+    ("train", ["checkpoint={random}"], "checkpoint=", "not a torch checkpoint"),
+    ("train", ["task=lfit"], "task=lfit", "choose one of: explore, lift, rotate, stabilize"),
+    ("train", ["seed=abc"], "seed='abc'", "an integer >= 0"),
+    ("train", ["env.num_envs=0"], "env.num_envs=0", "an integer >= 1"),
+    ("evaluate", ["checkpoint=does/not/exist.pt"], "checkpoint=does/not/exist.pt", "no checkpoint at"),
+    ("evaluate", ["checkpoint=zoo:nope"], "checkpoint=zoo:nope", "no zoo policy 'nope'"),
+    ("evaluate", ["checkpoint={random}"], "checkpoint=", "not a torch checkpoint"),
+    ("evaluate", ["checkpoint=zoo:lift-cube", "seed=abc"], "seed='abc'", "an integer >= 0"),
+    ("evaluate", ["checkpoint=zoo:lift-cube", "episodes=-1"], "episodes=-1", "an integer >= 1"),
+    ("evaluate", ["checkpoint=zoo:lift-cube", "object=glass"], "object", "glass"),
+    ("render", ["checkpoint=zoo:nope"], "checkpoint=zoo:nope", "no zoo policy 'nope'"),
+    ("render", ["checkpoint=does/not/exist.pt"], "checkpoint=does/not/exist.pt", "no checkpoint at"),
+    ("render", ["checkpoint={random}"], "checkpoint=", "not a torch checkpoint"),
+    ("render", ["episodes=-1"], "episodes=-1", "an integer >= 1"),
+    ("render", ["seed=abc"], "seed='abc'", "an integer >= 0"),
+    ("experiment", ["experiment=exp2_cube", "task=lfit"], "task=lfit", "no such task"),
+    ("experiment", ["experiment=exp_nope"], "experiment=exp_nope", "no such experiment"),
+    ("experiment", ["experiment=exp2_cube", "seed=abc"], "seed='abc'", "an integer >= 0"),
+    ("tune", [], "tune=<name>", "no study selected"),
+    ("tune", ["tune=lfit_cube"], "tune=lfit_cube", "no such tune (did you mean lift_cube?)"),
+    ("tune", ["tune=smoke", "seed=abc"], "seed='abc'", "an integer >= 0"),
+]
+
+
+@pytest.mark.parametrize("command, args, key, phrase", BAD_INPUT,
+                         ids=[f"{c}-{' '.join(a)}" for c, a, _, _ in BAD_INPUT])
+def test_bad_input_is_one_message_naming_the_key_and_exit_2(command, args, key, phrase, random_bytes, tmp_path):
+    args = [a.format(random=random_bytes) for a in args]
+    # where a job would start, Hydra's record goes to the test's directory, not the clone's outputs/
+    where = {"train": [f"hydra.run.dir={tmp_path}"], "experiment": [f"hydra.run.dir={tmp_path}", f"experiment_dir={tmp_path}"],
+             "tune": [f"hydra.run.dir={tmp_path}", f"tune_dir={tmp_path}"]}.get(command, [])
+    out = _run(command, *args, *where)
+    assert out.returncode == 2, (out.returncode, out.stderr[-3000:])
+    assert "Traceback" not in out.stderr, out.stderr[-3000:]
+    assert key in out.stderr and phrase in out.stderr, out.stderr[-3000:]
+    assert out.stderr.startswith(f"{command}: "), out.stderr[:300]
+
+
+@pytest.mark.parametrize("command", ["train", "torchhand-train", "torchhand-evaluate"])
+def test_the_console_scripts_share_the_error_path(command, tmp_path):
+    bad = ["task=lfit"] if command.endswith("train") else ["checkpoint=zoo:nope"]
+    out = _run(command, *bad, f"hydra.run.dir={tmp_path}", cwd=tmp_path)
+    assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr[-3000:]
+    assert out.stderr.startswith(f"{command.removeprefix('torchhand-')}: "), out.stderr[:300]
+
+
+#: every entry point, with an override of its own config before Hydra's flag
+ENTRY_POINTS = [("train", "seed=3"), ("evaluate", "episodes=3"), ("render", "episodes=1"),
+                ("experiment", "seed=1"), ("tune", "seed=1"), ("torchhand-train", "seed=3"),
+                ("torchhand-render", "episodes=1")]
+
+
+@pytest.mark.parametrize("flag", [["--cfg", "job"], ["--help"], ["--info"]], ids=["cfg-job", "help", "info"])
+@pytest.mark.parametrize("command, override", ENTRY_POINTS, ids=[c for c, _ in ENTRY_POINTS])
+def test_hydra_flags_after_an_override(command, override, flag, tmp_path):
+    """Hydra users put flags anywhere: ``task=lift --cfg job``. The job keeps its name (``train``,
+    not ``cli``), which names its output directories."""
+    out = _run(command, "task=lift", override, *flag, cwd=tmp_path) if command.endswith("train") else \
+        _run(command, override, *flag, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "unrecognized arguments" not in out.stderr
+    if flag == ["--cfg", "job"]:
+        key, _, value = override.partition("=")
+        assert f"{key}: {value}" in out.stdout
+
+
+def test_the_job_is_named_after_the_command(tmp_path):
+    out = _run("train", "task=lift", "--cfg", "hydra", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    job = out.stdout.split("\n  job:\n", 1)[1]
+    assert job.splitlines()[0].strip() == "name: train"
