@@ -2,9 +2,10 @@
 
 Same assets, keys, specs, options and reset as the ``"gym"`` backend, without gymnasium-robotics'
 per-joint Python observation code: the model is loaded once, the observation addresses come from
-:class:`~torchhand.envs.HandModel`, all N hands step in one ``mujoco.rollout`` call on a persistent
-thread pool (the GIL released), and observations and resets are numpy array operations over the
-batch. Hand-written because no library steps a batch of MuJoCo models behind TorchRL's ``EnvBase``.
+:class:`~torchhand.envs.HandModel`, all N hands step in one ``mujoco.rollout`` call (the GIL
+released; on a persistent thread pool where the env has more than one thread, on the calling thread
+where it has one), and observations and resets are numpy array operations over the batch.
+Hand-written because no library steps a batch of MuJoCo models behind TorchRL's ``EnvBase``.
 
 Parity with the gym backend is exact: the same control (range centre + action x half range,
 clipped) is held for the same 20 substeps of 2 ms from the same state, and both start each env
@@ -13,6 +14,10 @@ step's constraint solve from a zero warm start (stock gymnasium-robotics carries
 """
 
 from __future__ import annotations
+
+import ctypes
+import os
+import weakref
 
 import mujoco
 import numpy as np
@@ -29,6 +34,29 @@ from torchhand.envs.reset import ResetOptions, sample_starts
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 MAX_RESET_TRIES = 100
+
+# The envs that hold a MuJoCo thread pool, for the fork handler below.
+_POOL_HOLDERS: weakref.WeakSet = weakref.WeakSet()
+
+
+def _disown_pools_after_fork() -> None:
+    """In a forked child: give up the thread pools inherited from the parent, never freeing them.
+
+    A fork copies a pool's C++ object but none of its threads. Freeing that copy (when the child's
+    garbage collector reaches an env the parent had dropped, e.g. in TorchRL's worker, which runs
+    ``gc.collect()`` when it closes) blocks for ever: the destructor waits on the condition
+    variable of threads that do not exist in this process (``pthread_cond_destroy``). So each
+    inherited pool is kept alive with one reference that is never given back (a leak of a few
+    bytes per pool, in the child only), and an env that steps again in the child starts its own.
+    """
+    for env in list(_POOL_HOLDERS):
+        pool, env._pool = env._pool, None
+        if pool is not None:
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(pool))
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_disown_pools_after_fork)
 
 
 def unstable(states: np.ndarray, sensordata: np.ndarray, qvel: slice, *, started_at: np.ndarray, dt: float) -> np.ndarray:
@@ -68,8 +96,6 @@ class NativeHandEnv(EnvBase):
         if num_envs is not None and (not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1):
             raise ValueError(f"num_envs={num_envs!r} must be a positive integer (or None for one unbatched hand)")
         super().__init__(batch_size=torch.Size([] if num_envs is None else [num_envs]), device=device)
-        import os
-
         num_envs = 1 if num_envs is None else num_envs
         self.hand = hand = hand_model(object)
         self.touch_mode = touch
@@ -79,7 +105,7 @@ class NativeHandEnv(EnvBase):
         if self.num_threads < 1:
             raise ValueError(f"num_threads={num_threads!r} must be >= 1")
         model = hand.model
-        self._rollout = rollout.Rollout(nthread=self.num_threads)  # persistent thread pool
+        self._pool: rollout.Rollout | None = None  # started at the first step (_rollout)
         self._datas = [mujoco.MjData(model) for _ in range(self.num_threads)]
         template = mujoco.MjData(model)
         mujoco.mj_forward(model, template)
@@ -142,6 +168,32 @@ class NativeHandEnv(EnvBase):
         return td
 
     # --- physics --------------------------------------------------------------------------------
+    @property
+    def _rollout(self) -> rollout.Rollout:
+        """The rollout runner: a persistent pool of ``num_threads`` threads, or none for one thread.
+
+        One thread runs on the calling thread (``nthread=0``): a pool of one would only make the
+        caller wait for it, and a thread that outlives the env is what a process forked from this
+        one inherits without its thread (see ``_disown_pools_after_fork``). A TorchRL env sits in
+        reference cycles, so one dropped without ``close`` lives on until the garbage collector
+        reaches it, and TorchRL's ``EnvCreator`` drops a copy in every process that builds a
+        ``ParallelEnv`` of these envs: ``close`` stops the pool at once.
+        """
+        if self._pool is None:
+            self._pool = rollout.Rollout(nthread=0 if self.num_threads == 1 else self.num_threads)
+            if self.num_threads > 1:
+                _POOL_HOLDERS.add(self)
+        return self._pool
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        # Stop the pool's threads now rather than whenever the garbage collector frees the env
+        # (see _rollout); an env stepped again after close starts a new pool.
+        pool, self._pool = getattr(self, "_pool", None), None  # None too if __init__ failed before it
+        _POOL_HOLDERS.discard(self)
+        if pool is not None:
+            pool.close()
+        super().close(raise_if_closed=raise_if_closed)
+
     def _simulate(self, states: np.ndarray, ctrl: np.ndarray, nstep: int) -> tuple[np.ndarray, np.ndarray]:
         """Hold ``ctrl`` [K, nu] (rad) for ``nstep`` substeps from ``states`` [K, S], all K at once."""
         control = np.repeat(ctrl[:, None, :], nstep, axis=1)
