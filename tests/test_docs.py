@@ -31,7 +31,9 @@ def test_every_composition_in_the_docs_runs_and_passes_torchrls_checks(page, ind
     block = python_blocks_of(ROOT / page)[index]
     namespace = {"__name__": "docs_example"}
     exec(compile(block, f"{page} python block {index}", "exec"), namespace)
-    envs = [v for v in namespace.values() if isinstance(v, EnvBase)]
+    # an env, or a loaded policy's (torchhand.load_policy, zoo.load)
+    envs = [v for v in namespace.values() if isinstance(v, EnvBase)] + [
+        v.env for v in namespace.values() if isinstance(getattr(v, "env", None), EnvBase)]
     assert envs, f"{page} block {index} builds no env"
     for env in envs:
         check_env_specs(env)
