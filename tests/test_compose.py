@@ -15,36 +15,36 @@ def spin(td):
 
 
 def test_reward_is_the_task_reward_plus_the_weighted_term():
-    env = make_env("lift", "egg", extra_rewards=[RewardTerm("spin", spin, weight=-0.05)], seed=0)
+    env = make_env("lift", "egg", extra_rewards=[RewardTerm("angular_speed", spin, weight=-0.05)], seed=0)
     td = env.rollout(30)
     terms = td["next", keys.REWARD_TERMS]
     task = sum(w * terms[name] for name, w in TASKS["lift"].default_weights.items())
-    torch.testing.assert_close(terms["spin"], spin(td["next"]))  # unweighted, as fn computed it
-    torch.testing.assert_close(td["next", keys.REWARD], task - 0.05 * terms["spin"])
-    assert td[keys.REWARD_TERMS, "spin"][0].item() == 0.0  # zero at reset
+    torch.testing.assert_close(terms["angular_speed"], spin(td["next"]))  # unweighted, as fn computed it
+    torch.testing.assert_close(td["next", keys.REWARD], task - 0.05 * terms["angular_speed"])
+    assert td[keys.REWARD_TERMS, "angular_speed"][0].item() == 0.0  # zero at reset
 
 
 @pytest.mark.parametrize("task", ALL_TASKS)
 @pytest.mark.parametrize("object", ALL_OBJECTS)
 def test_an_extra_term_passes_check_env_specs(task, object):
-    env = make_env(task, object, extra_rewards=[RewardTerm("spin", spin, weight=-0.1)], seed=0, max_steps=10)
+    env = make_env(task, object, extra_rewards=[RewardTerm("angular_speed", spin, weight=-0.1)], seed=0, max_steps=10)
     check_env_specs(env)
 
 
 def test_an_extra_term_in_a_collector_on_a_batch_of_hands():
     env = make_env("explore", "cube", num_envs=4, max_steps=8,
-                   extra_rewards=[RewardTerm("spin", spin, weight=-0.1), RewardTerm("height", lambda td: td[keys.OBJECT_POSE][..., 2:3])])
+                   extra_rewards=[RewardTerm("angular_speed", spin, weight=-0.1), RewardTerm("height", lambda td: td[keys.OBJECT_POSE][..., 2:3])])
     collector = Collector(env, None, frames_per_batch=32, total_frames=64)
     batches = list(collector)
     collector.shutdown()
-    assert len(batches) == 2 and {"spin", "height"} <= set(batches[0]["next", keys.REWARD_TERMS].keys())
+    assert len(batches) == 2 and {"angular_speed", "height"} <= set(batches[0]["next", keys.REWARD_TERMS].keys())
 
 
 def test_reward_term_errors():
     with pytest.raises(ValueError, match="give a non-empty name"):
         RewardTerm("", spin)
     with pytest.raises(TypeError, match="fn must be a callable"):
-        RewardTerm("spin", 3.0)
+        RewardTerm("angular_speed", 3.0)
     with pytest.raises(ValueError, match="already has a reward term of that name"):
         make_env("lift", "egg", extra_rewards=[RewardTerm("palm", spin)]).rollout(2)
     env = make_env("lift", "egg", extra_rewards=[RewardTerm("flat", lambda td: td[keys.OBJECT_VEL].norm(dim=-1))])

@@ -44,6 +44,33 @@ def quat_from_axis_angle(axis: str | torch.Tensor, angle: torch.Tensor) -> torch
     return torch.cat((half.cos(), half.sin() * axis), dim=-1)
 
 
+def quat_conj(q: torch.Tensor) -> torch.Tensor:
+    """The conjugate (the inverse of a unit quaternion): ``quat_mul(q, quat_conj(q))`` is the identity.
+
+    Examples:
+        >>> quat_conj(torch.tensor([0.5, 0.5, -0.5, 0.5])).tolist()
+        [0.5, -0.5, 0.5, -0.5]
+    """
+    return q * torch.tensor([1.0, -1.0, -1.0, -1.0], dtype=q.dtype, device=q.device)
+
+
+def twist_angle(q: torch.Tensor, axis: str | torch.Tensor) -> torch.Tensor:
+    """The signed angle (rad, in [-pi, pi]) of the rotation ``q`` about the unit ``axis``: the twist
+    of its swing-twist decomposition, ``2 atan2(v . axis, w)`` with ``w >= 0``. For a rotation about
+    ``axis`` itself it is that rotation's angle; a tilt off the axis adds nothing.
+
+    Examples:
+        >>> round(float(twist_angle(quat_from_axis_angle("z", torch.tensor(-2.0)), "z")), 4)
+        -2.0
+        >>> round(float(twist_angle(quat_from_axis_angle("x", torch.tensor(1.0)), "z")), 4)
+        0.0
+    """
+    q = canonical(q)
+    if isinstance(axis, str):
+        axis = torch.tensor(AXES[axis], dtype=q.dtype, device=q.device)
+    return 2 * torch.atan2((q[..., 1:] * axis).sum(-1), q[..., 0])
+
+
 def quat_angle(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Geodesic angle (rad, in [0, pi]) between the orientations ``a`` and ``b``; ``q`` and ``-q`` agree.
 

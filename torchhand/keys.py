@@ -30,6 +30,8 @@ N_ORIENTATIONS = "n_orientations"  # explore metric: distinct orientations reach
 N_GOALS = "n_goals"  # rotate metric: goals reached this episode
 OFF_PALM = "off_palm"  # lift metric: no palm sensor touched at this step
 GOAL_QUAT = "goal_quat"  # [4] rotate goal orientation, wxyz
+GOAL_REL_QUAT = "goal_rel_quat"  # [4] the rotation from the object to the goal, world frame, w >= 0 (GoalRelative)
+GOAL_ERROR = "goal_error"  # [2] sin, cos of the signed error to the goal about the task's axis (GoalRelative)
 WRIST_TARGET = "wrist_target"  # [2] stabilize: the wrist targets the task drives, in action units
 
 # Written by transforms (torchhand.transforms).

@@ -14,7 +14,16 @@ from torchhand import keys
 from torchhand.envs.base import HandEnv, make_base_env
 from torchhand.envs.constants import check_choice
 from torchhand.tasks import TASKS, make_task
-from torchhand.transforms import DEFAULT_LAYOUT, AppliedAction, DeltaActionClip, ForwardModelEncoding, StateConcat, SynergyProjection
+from torchhand.errors import UserError
+from torchhand.transforms import (
+    DEFAULT_LAYOUT,
+    AppliedAction,
+    DeltaActionClip,
+    ForwardModelEncoding,
+    GoalRelative,
+    StateConcat,
+    SynergyProjection,
+)
 
 CONTROLS = ("delta", "absolute")
 _BASE_OPTIONS = frozenset(inspect.signature(make_base_env).parameters) - {"object", "backend", "seed"}
@@ -35,20 +44,30 @@ def task_option_names(task: str) -> list[str]:
     return sorted(names)
 
 
-def state_layout(task: str, goal_in_state: bool | None = None) -> tuple[str, ...]:
-    """The ``state`` layout ``make_env`` uses: eq. (3.3), plus the goal for rotate (Table 4.3).
+#: how the goal enters the state (``make_env(goal_obs=...)``): the thesis's absolute goal
+#: orientation, the rotation still to do (GoalRelative), or both
+GOAL_OBS = {"absolute": (keys.GOAL_QUAT,), "relative": (keys.GOAL_REL_QUAT, keys.GOAL_ERROR),
+            "both": (keys.GOAL_QUAT, keys.GOAL_REL_QUAT, keys.GOAL_ERROR)}
+
+
+def state_layout(task: str, goal_in_state: bool | None = None, goal_obs: str = "absolute") -> tuple[str, ...]:
+    """The ``state`` layout ``make_env`` uses: eq. (3.3), plus the goal for rotate (Table 4.3) as
+    ``goal_obs`` says (:data:`GOAL_OBS`).
 
     Examples:
         >>> state_layout("rotate")[-1]
         'goal_quat'
         >>> len(state_layout("rotate", goal_in_state=False))
         6
+        >>> state_layout("rotate", goal_obs="relative")[-2:]
+        ('goal_rel_quat', 'goal_error')
     """
+    check_choice("goal_obs", goal_obs, GOAL_OBS)
     if goal_in_state is None:
         goal_in_state = task == "rotate"
     if goal_in_state and task != "rotate":
-        raise ValueError(f"goal_in_state=True: the {task!r} task has no goal; only 'rotate' does")
-    return (*DEFAULT_LAYOUT, keys.GOAL_QUAT) if goal_in_state else DEFAULT_LAYOUT
+        raise UserError(f"goal_in_state=True: the {task!r} task has no goal; only 'rotate' does")
+    return (*DEFAULT_LAYOUT, *GOAL_OBS[goal_obs]) if goal_in_state else DEFAULT_LAYOUT
 
 
 def make_env(
@@ -62,6 +81,7 @@ def make_env(
     backend: str = "native",
     seed: int | None = None,
     goal_in_state: bool | None = None,
+    goal_obs: str = "absolute",
     fm: str | Path | torch.nn.Module | None = None,
     extra_rewards: Sequence[Transform] = (),
     **task_options,
@@ -91,7 +111,10 @@ def make_env(
         max_delta: the relative-control step bound (thesis: 0.1).
         backend: see :func:`~torchhand.envs.make_base_env`.
         seed: seeds the env and its random tasks.
-        goal_in_state: append ``goal_quat`` to ``state`` (default: for rotate, as in Table 4.3).
+        goal_in_state: append the goal to ``state`` (default: for rotate, as in Table 4.3).
+        goal_obs: how the goal enters ``state``: ``"absolute"`` (``goal_quat``, the thesis),
+            ``"relative"`` (``goal_rel_quat`` and ``goal_error`` from
+            :class:`~torchhand.transforms.GoalRelative`: the rotation still to do) or ``"both"``.
         fm: a forward model whose code the policy can see as ``latent``: ``"default"`` (shipped
             with torchhand), a ``recipes.train_fm`` checkpoint path, or a module; ``None``: none.
         extra_rewards: reward terms of your own (:class:`~torchhand.tasks.RewardTerm`), appended
@@ -121,15 +144,18 @@ def make_env(
             f"make_env({task!r}): unknown option(s) {unknown}; options are make_env's own {sorted(MAKE_ENV_OPTIONS)}, "
             f"the base env's {sorted(_BASE_OPTIONS)} and the {task!r} task's {task_option_names(task)}"
         )
-    env.append_transform(make_task(task, env.hand, **options))
+    task_transform = make_task(task, env.hand, **options)
+    env.append_transform(task_transform)
     for term in extra_rewards:
         if not isinstance(term, Transform):
             raise TypeError(f"extra_rewards: {term!r} is not a transform; build it with torchhand.tasks.RewardTerm(name, fn, weight)")
         env.append_transform(term)
-    layout = state_layout(task, goal_in_state)
+    layout = state_layout(task, goal_in_state, goal_obs)
+    if keys.GOAL_REL_QUAT in layout:
+        env.append_transform(GoalRelative(task_transform.axis))
     env.append_transform(StateConcat(layout))
     if fm is not None:
-        encoding = ForwardModelEncoding(fm, append_keys=[k for k in layout if k == keys.GOAL_QUAT])
+        encoding = ForwardModelEncoding(fm, append_keys=[k for k in layout if k in GOAL_OBS["both"]])
         touch = base_options.get("touch", "continuous")
         if encoding.meta.get("touch", touch) != touch:
             raise ValueError(

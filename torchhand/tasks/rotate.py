@@ -9,8 +9,8 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 
 from torchhand import keys
-from torchhand.envs.model import HandModel
-from torchhand.geometry import quat_angle, quat_from_axis_angle, quat_mul
+from torchhand.envs.model import N_SUBSTEPS, HandModel
+from torchhand.geometry import quat_angle, quat_conj, quat_from_axis_angle, quat_mul, twist_angle
 from torchhand.tasks import rewards
 from torchhand.tasks.base import EpisodeState, Task
 
@@ -34,8 +34,21 @@ class RotateTask(Task):
     step. It sums to the angle closed per goal, so it adds a dense signal between the sparse keys
     without changing which policies are optimal (``conf/task/rotate_shaped.yaml`` sets it).
 
-    Terms: ``key_orientation`` (count), ``goal`` (0/1), ``drop``, ``progress`` (rad).
-    Metric: :data:`~torchhand.keys.N_GOALS`.
+    Rates for rotation learning (not in the thesis; weight 0 by default), each from the object's
+    orientation at consecutive control steps (a finite difference over the 40 ms step, not the
+    simulator's angular velocity, which can spike at contact) and clipped to ``+-max_rate`` rad/s so
+    that flinging the object does not pay (HORA clips its rotation reward the same way):
+
+    - ``turn_rate``: the turn about ``axis`` toward the goal held during the step, rad/s (negative
+      away from it);
+    - ``spin``: the turn about ``axis`` in the direction ``spin_direction`` (+1 counter-clockwise),
+      rad/s, with no goal: a one-way spinner reaches every goal in turn;
+    - ``tilt``: the rotation off ``axis`` (the swing of the step's rotation), rad/s, >= 0: a
+      penalty with a negative weight;
+    - ``action_rate``: the squared change of the 20 actuator targets over the step: a penalty.
+
+    Terms: ``key_orientation`` (count), ``goal`` (0/1), ``drop``, ``progress`` (rad), ``turn_rate``,
+    ``spin``, ``tilt`` (rad/s), ``action_rate``. Metric: :data:`~torchhand.keys.N_GOALS`.
 
     Examples:
         >>> from torchhand.envs import hand_model
@@ -46,7 +59,8 @@ class RotateTask(Task):
 
     name = "rotate"
     metric_key = keys.N_GOALS
-    default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0, "progress": 0.0}
+    default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0, "progress": 0.0,
+                       "turn_rate": 0.0, "spin": 0.0, "tilt": 0.0, "action_rate": 0.0}
     env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000}
 
     def __init__(
@@ -57,6 +71,8 @@ class RotateTask(Task):
         min_turn: float = math.pi / 6,
         key_spacing: float = math.pi / 6,
         tolerance: float = math.pi / 12,
+        max_rate: float = 1.0,
+        spin_direction: int = 1,
         seed: int | None = None,
         **kwargs,
     ):
@@ -69,7 +85,13 @@ class RotateTask(Task):
             raise ValueError(f"key_spacing={key_spacing} rad must be in (0, pi]")
         if not 0 < tolerance < min_turn:
             raise ValueError(f"tolerance={tolerance} rad must be in (0, min_turn): a new goal must not be reached at once")
+        if not max_rate > 0:
+            raise ValueError(f"max_rate={max_rate} rad/s must be > 0")
+        if spin_direction not in (1, -1):
+            raise ValueError(f"spin_direction={spin_direction}: +1 (counter-clockwise about the axis) or -1")
         self.axis, self.min_turn, self.key_spacing, self.tolerance = axis, float(min_turn), float(key_spacing), float(tolerance)
+        self.max_rate, self.spin_direction = float(max_rate), int(spin_direction)
+        self.dt = N_SUBSTEPS * float(hand.model.opt.timestep)  # one control step (s)
         self.n_keys = math.ceil(math.pi / key_spacing - 1e-9) - 1
         self.generator = torch.Generator()
         self.set_seed(0 if seed is None else seed)
@@ -107,6 +129,17 @@ class RotateTask(Task):
         self.state["count"] = torch.where(m, torch.zeros_like(count), count)
         tensordict_reset.set(keys.GOAL_QUAT, self.state["goal"].clone())
 
+    def _rates(self, before: torch.Tensor, after: torch.Tensor, goal: torch.Tensor, moved: torch.Tensor) -> dict:
+        """The clipped rates (rad/s) of the step from orientation ``before`` to ``after``: about the
+        axis toward ``goal`` and in the spin direction, and off the axis; 0 where ``moved``."""
+        step = quat_mul(after, quat_conj(before))  # world-frame rotation over the step
+        turn = twist_angle(step, self.axis)
+        swing = (quat_angle(step, quat_from_axis_angle(self.axis, turn)) / self.dt).unsqueeze(-1)
+        toward = torch.sign(twist_angle(quat_mul(goal, quat_conj(before)), self.axis))
+        rate = (turn / self.dt).unsqueeze(-1)
+        out = {"turn_rate": (toward.unsqueeze(-1) * rate), "spin": self.spin_direction * rate, "tilt": swing}
+        return {k: torch.where(moved, torch.zeros_like(v), v.clamp(-self.max_rate, self.max_rate)) for k, v in out.items()}
+
     def _terms(self, tensordict, next_tensordict, dropped):
         quat = next_tensordict.get(keys.OBJECT_POSE)[..., 3:]
         alive = ~dropped
@@ -118,6 +151,12 @@ class RotateTask(Task):
         # no progress across a drop or a physics restart (the object was moved, not turned)
         moved = dropped | next_tensordict.get(keys.SIM_RESET, torch.zeros_like(dropped))
         progress = torch.where(moved, torch.zeros_like(to_goal), before - to_goal)
+        rates = self._rates(tensordict.get(keys.OBJECT_POSE)[..., 3:], quat, self.state["goal"], moved)
+        # the targets the physics received this step against the last step's (AppliedAction's)
+        applied = tensordict.get(keys.ACTION)
+        previous = tensordict.get(keys.APPLIED_ACTION, None)
+        action_rate = (torch.zeros_like(to_goal) if previous is None or previous.shape != applied.shape
+                       else (applied - previous).pow(2).sum(-1, keepdim=True))
         at_goal = (to_goal < self.tolerance) & alive
         new_goal, new_keys, valid = self._new_goals(quat)
         self.state["goal"] = torch.where(at_goal, new_goal, self.state["goal"])
@@ -130,6 +169,8 @@ class RotateTask(Task):
             "goal": at_goal.float(),
             "drop": dropped.float(),
             "progress": progress,
+            **rates,
+            "action_rate": action_rate,
         }
 
     def _metric(self):

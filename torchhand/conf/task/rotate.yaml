@@ -8,4 +8,8 @@ options:
   goal_in_state: true
   axis: z
   tolerance: 0.2617993877991494     # 15 degrees
-  weights: {key_orientation: 1.0, goal: 20.0, drop: -10.0, progress: 0.0}  # progress: not in the thesis (docs/tasks.md)
+  goal_obs: absolute                # absolute (goal_quat, the thesis) | relative (goal_rel_quat, goal_error) | both
+  max_rate: 1.0                     # rad/s: the clip of turn_rate, spin and tilt
+  spin_direction: 1                 # spin's direction about the axis: +1 counter-clockwise, -1
+  # progress, turn_rate, spin, tilt, action_rate: not in the thesis, off (docs/tasks.md)
+  weights: {key_orientation: 1.0, goal: 20.0, drop: -10.0, progress: 0.0, turn_rate: 0.0, spin: 0.0, tilt: 0.0, action_rate: 0.0}

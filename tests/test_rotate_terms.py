@@ -1,0 +1,92 @@
+"""Rotate's rate terms for rotation learning, on hand-computed values: finite differences of the
+object's orientation over one 40 ms control step, clipped."""
+
+import math
+
+import pytest
+import torch
+
+from torchhand import keys, make_env
+from torchhand.envs import hand_model
+from torchhand.geometry import quat_from_axis_angle, quat_mul
+from torchhand.tasks import RotateTask
+
+DT = 0.04  # 20 substeps of the model's 2 ms
+
+
+def _rates(task, before, after, goal, moved=False):
+    out = task._rates(before, after, goal, torch.tensor([moved]))
+    return {k: float(v) for k, v in out.items()}
+
+
+def _z(angle):
+    return quat_from_axis_angle("z", torch.tensor(angle))
+
+
+@pytest.fixture(scope="module")
+def task():
+    return RotateTask(hand_model("cube"), axis="z", max_rate=1.0)
+
+
+def test_the_control_step_is_20_substeps_of_the_model(task):
+    assert task.dt == pytest.approx(DT)
+
+
+def test_a_turn_toward_the_goal_pays_its_rate_and_away_costs_it(task):
+    start = _z(0.3)
+    turned = quat_mul(_z(0.02), start)  # 0.02 rad counter-clockwise in one step: 0.5 rad/s
+    toward = _rates(task, start, turned, _z(1.3))
+    away = _rates(task, start, turned, _z(-0.7))
+    assert toward["turn_rate"] == pytest.approx(0.5, abs=1e-4) and away["turn_rate"] == pytest.approx(-0.5, abs=1e-4)
+    assert toward["spin"] == pytest.approx(0.5, abs=1e-4) == away["spin"]  # the spin has no goal
+    assert toward["tilt"] == pytest.approx(0.0, abs=2e-3)
+
+
+def test_the_goal_side_is_the_short_way_round(task):
+    """From 170 degrees, a goal at -170 lies 20 degrees counter-clockwise (through 180)."""
+    start = _z(math.radians(170))
+    turned = quat_mul(_z(0.02), start)
+    assert _rates(task, start, turned, _z(math.radians(-170)))["turn_rate"] == pytest.approx(0.5, abs=1e-4)
+
+
+def test_rates_are_clipped_and_zero_across_a_drop(task):
+    start = _z(0.0)
+    flung = quat_mul(_z(0.2), start)  # 5 rad/s
+    assert _rates(task, start, flung, _z(1.0))["turn_rate"] == pytest.approx(1.0)
+    assert _rates(task, start, quat_mul(_z(-0.2), start), _z(1.0))["spin"] == pytest.approx(-1.0)
+    assert set(_rates(task, start, flung, _z(1.0), moved=True).values()) == {0.0}
+
+
+def test_a_tilt_is_the_rotation_off_the_axis(task):
+    start = _z(0.5)
+    tilted = quat_mul(quat_from_axis_angle("x", torch.tensor(0.02)), start)
+    rates = _rates(task, start, tilted, _z(1.5))
+    assert rates["tilt"] == pytest.approx(0.5, abs=1e-3) and rates["turn_rate"] == pytest.approx(0.0, abs=1e-4)
+
+
+def test_the_spin_direction_flips_the_spin():
+    task = RotateTask(hand_model("cube"), axis="z", spin_direction=-1)
+    start = _z(0.0)
+    assert _rates(task, start, quat_mul(_z(0.02), start), _z(1.0))["spin"] == pytest.approx(-0.5, abs=1e-4)
+    with pytest.raises(ValueError, match="spin_direction=2"):
+        RotateTask(hand_model("cube"), spin_direction=2)
+    with pytest.raises(ValueError, match="max_rate=0"):
+        RotateTask(hand_model("cube"), max_rate=0)
+
+
+def test_in_an_env_the_terms_follow_the_object_and_the_applied_targets():
+    """On a batched env: ``turn_rate`` is the progress term over dt where neither is clipped (both
+    measure the same turn; progress is the geodesic angle, the rate its twist about z, equal for a
+    turn about z and close for small tilts), ``action_rate`` the squared change of the 20 targets
+    the physics received, and the weights reach the reward."""
+    weights = {"turn_rate": 1.0, "spin": 0.5, "tilt": -0.1, "action_rate": -0.01}
+    env = make_env("rotate", "cube", num_envs=4, seed=0, weights=weights)
+    td = env.rollout(12)
+    terms = td["next", keys.REWARD_TERMS]
+    step_change = (td["next", keys.APPLIED_ACTION] - td[keys.APPLIED_ACTION]).pow(2).sum(-1, keepdim=True)
+    assert torch.allclose(terms["action_rate"][:, 1:], step_change[:, 1:], atol=1e-6)
+    reward = sum(w * terms[k] for k, w in {**env.transform[2].weights}.items())
+    assert torch.allclose(td["next", keys.REWARD], reward, atol=1e-5)
+    small = terms["turn_rate"].abs() < 0.9
+    assert small.any()
+    assert torch.allclose(terms["turn_rate"][small], (terms["progress"] / DT)[small], atol=0.1)
