@@ -117,3 +117,25 @@ def test_render_several_zoo_policies_side_by_side(tmp_path, renderer):
     gif = Image.open(tmp_path / "pair.gif")
     assert gif.size == (320, 120) and gif.n_frames == 5
     assert "1 episodes x 2 policies" in out.stdout
+
+
+def test_the_goal_is_drawn_beside_the_object_and_hidden_without_one():
+    """Rotate's goal as a translucent copy of the object: two goals give two pictures; with no goal
+    (lift, explore) the copy is not drawn at all, whatever orientation it was left at."""
+    from torchhand.render import HandRenderer
+
+    if not gl_library_present():
+        pytest.skip("no OpenGL library: install libegl1 and libgl1-mesa-dri")
+    env = make_env("rotate", "cube", seed=0)
+    td = env.reset()
+    r = HandRenderer(env, width=160, height=120)
+    try:
+        quarter = torch.tensor([0.7071, 0.0, 0.0, 0.7071])
+        tilted = torch.tensor([0.7071, 0.7071, 0.0, 0.0])
+        assert (r.frame(td["touch"], quarter) != r.frame(td["touch"], tilted)).any()
+        assert (r.frame(td["touch"], quarter) != r.frame(td["touch"])).any()
+        hidden = r.frame(td["touch"])
+        r.frame(td["touch"], tilted)  # the copy moved, then hidden again
+        assert (r.frame(td["touch"]) == hidden).all()
+    finally:
+        r.close()

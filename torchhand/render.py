@@ -24,6 +24,11 @@ from torchhand.errors import UserError
 
 TOUCH_ON = np.array([1.0, 0.0, 0.0, 0.5], dtype=np.float32)  # gymnasium-robotics' touch_color
 TOUCH_OFF = np.array([0.0, 0.5, 0.0, 0.0], dtype=np.float32)  # its notouch_color
+#: where the goal's copy of the object stands: beside the object's start, as gymnasium-robotics'
+#: manipulate envs draw their target (``_render_callback``: 0.15 m along x, "so that the actual
+#: object is not obscured")
+GOAL_OFFSET = np.array([0.15, 0.0, 0.0])
+GOAL_ALPHA = 0.4  # translucent: a goal, not a second object
 
 
 class HandRenderer:
@@ -52,6 +57,12 @@ class HandRenderer:
             ) from None
         hand = base.hand
         self.touch_sites = np.array([self.model.sensor_objid[self.model.sensor(n).id] for n in hand.touch_names])
+        # the asset's "target" body (a free joint, a geom that collides with nothing): the goal's copy
+        target = self.model.joint("target:joint")
+        self._target_adr = int(self.model.jnt_qposadr[target.id])
+        self._target_geoms = np.flatnonzero(self.model.geom_bodyid == self.model.body("target").id)
+        self._target_rgba = self.model.geom_rgba[self._target_geoms].copy()
+        self._target_pos = self.model.qpos0[self._target_adr:self._target_adr + 3] + GOAL_OFFSET
         self.camera = camera if camera is not None else self._free_camera()
         self._aimed = False
 
@@ -63,9 +74,21 @@ class HandRenderer:
         cam.distance, cam.azimuth, cam.elevation = 0.5, 180.0, -30.0
         return cam
 
-    def frame(self, touch: torch.Tensor | None = None) -> np.ndarray:
-        """The current state of the env as an RGB array [height, width, 3], touch sites lit."""
+    def frame(self, touch: torch.Tensor | None = None, goal: torch.Tensor | None = None) -> np.ndarray:
+        """The current state of the env as an RGB array [height, width, 3], touch sites lit, and
+        ``goal`` (a quaternion, wxyz: rotate's ``goal_quat``) drawn as a translucent copy of the
+        object beside it; without a goal the copy is hidden."""
         self.base.to_mjdata(0, self.data)
+        rgba = self._target_rgba.copy()
+        if goal is not None:
+            a = self._target_adr
+            self.data.qpos[a:a + 3] = self._target_pos
+            self.data.qpos[a + 3:a + 7] = goal.reshape(-1).cpu().numpy()
+            mujoco.mj_kinematics(self.model, self.data)
+            rgba[:, 3] = GOAL_ALPHA
+        else:
+            rgba[:, 3] = 0.0
+        self.model.geom_rgba[self._target_geoms] = rgba
         if isinstance(self.camera, mujoco.MjvCamera) and not self._aimed:  # at the object where it starts
             self.camera.lookat[:] = self.data.site_xpos[self.base.hand.object_site]
             self._aimed = True
@@ -82,11 +105,11 @@ class HandRenderer:
         with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
             for _ in range(episodes):
                 td = self.env.reset()
-                frames.append(self.frame(td.get(keys.TOUCH)))
+                frames.append(self.frame(td.get(keys.TOUCH), td.get(keys.GOAL_QUAT, None)))
                 for _ in range(max_steps):
                     td = policy(td) if policy is not None else self.env.rand_action(td)
                     td = self.env.step(td)
-                    frames.append(self.frame(td.get(("next", keys.TOUCH))))
+                    frames.append(self.frame(td.get(("next", keys.TOUCH)), td.get(("next", keys.GOAL_QUAT), None)))
                     if td.get(("next", keys.DONE)).any():
                         break
                     td = step_mdp(td)
