@@ -213,3 +213,21 @@ def test_joint_helpers_read_mujoco_addresses_on_any_mujoco():
     assert qpos.shape == qvel.shape == (hand.n_joints,)
     env = make_base_env("cube", backend="gym", seed=0)
     assert env.base_env._env.unwrapped._utils is utils
+
+
+@pytest.mark.parametrize("object", ALL_OBJECTS)
+def test_physics_options_are_the_ones_measured(object):
+    """The solver options every measured number was taken with, as the assets compile them on
+    MuJoCo 3.x and 4.x alike (pyproject.toml's mujoco comment): a MuJoCo release that changed one
+    of these defaults would change every result, and fails here rather than in a learning margin.
+    ``fricmix`` and ``solmix`` (4.1+) must be their defaults, 3.x's only rules (max, average)."""
+    opt = hand_model(object).model.opt
+    assert opt.timestep == 0.002
+    assert opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    assert opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    assert opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+    assert opt.jacobian == mujoco.mjtJacobian.mjJAC_AUTO
+    assert (opt.iterations, opt.ls_iterations, opt.noslip_iterations) == (20, 50, 0)
+    assert (opt.tolerance, opt.impratio, opt.ccd_iterations) == (1e-8, 1.0, 35)
+    assert opt.disableflags == 0 and opt.enableflags == 0  # native CCD on, no noslip, warm start on
+    assert getattr(opt, "fricmix", 0) == 0 and getattr(opt, "solmix", 0) == 0
