@@ -9,8 +9,9 @@ the palm, trained vs random:
 - PPO, 49,152 frames (~70 s): seed 0 0.42 vs 0.035, seed 1 0.37 vs 0.065, seed 2 0.52 vs 0.025.
 - SAC, 24,576 frames (~90 s): seed 0 0.29 vs 0.044, seed 1 0.215 vs 0.037, seed 2 0.34 vs 0.043.
 - SAC with target_entropy from one hand's spec (cdca304), seed 0, 2026-12-21: 0.389 vs 0.054 on
-  mujoco 3.17, 0.259 vs 0.065 on mujoco 4.2 (the physics differs only at collision tolerance, so
-  the runs part like two seeds; pyproject.toml's mujoco comment).
+  mujoco 3.17, 0.259 vs 0.065 on mujoco 4.2; either policy scores the same on the other version's
+  physics, which differs only at collision tolerance: the runs part like two seeds (pyproject.toml's
+  mujoco comment).
 
 The margins asserted (trained >= random + 0.15 for PPO, + 0.08 for SAC, and a higher episode
 reward) are at most half of the smallest measured gap (0.30 and 0.18), and 3-4 standard errors
