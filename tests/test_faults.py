@@ -70,10 +70,12 @@ def test_same_seed_same_config_same_first_evaluation(tmp_path):
 
 
 def test_unknown_names_on_the_command_line(tmp_path):
-    for override, expected in [("task=reach", "task/reach"), ("object=ball", "object/ball"), ("synergy=pca", "synergy/pca")]:
+    for override, options in [("task=reach", "explore, lift, rotate, stabilize"), ("object=ball", "cube, egg, pen"),
+                              ("synergy=pca", "adhoc, full18, full20, human")]:
         out = train_here(tmp_path, override, check=False)
-        assert out.returncode != 0
-        assert expected in out.stderr and "Available options" in out.stderr, out.stderr[-1500:]
+        assert out.returncode == 2  # a user's mistake, before Hydra composes anything
+        group = override.split("=")[0]
+        assert f"{override}: no such {group}" in out.stderr and options in out.stderr, out.stderr[-1500:]
     out = run_here("train_fm", f"dataset={tmp_path / 'none'}", check=False)
     assert out.returncode != 0 and "no transition dataset at" in out.stderr and "recipes.collect" in out.stderr
 

@@ -271,7 +271,7 @@ def test_two_by_two_sweep_and_summary(tmp_path):
     out = run([sys.executable, "-m", "recipes.summarize", str(sweep)])
     assert out.stdout.count("| task=") == 4 + 2  # a row per run, then one per config across its two seeds
     assert (sweep / "summary.csv").read_text().count("\n") == 5
-    across = out.stdout.split("Across seeds")[1]
+    across = out.stdout.split("Across seeds")[1].split("\n\n", 1)[1]  # the table, after its heading
     assert "| task=lift debug=smoke" in across and "seed=" not in across and "| 2 |" in across
 
 
