@@ -1,6 +1,6 @@
 """Every tensordict key that torchhand reads or writes.
 
-One vocabulary for the library, the tests and the docs (STYLE.md rule 1). Base-env observations
+One vocabulary for the library, the tests and the docs. Base-env observations
 come first, then the keys written by tasks and transforms.
 """
 

@@ -1,7 +1,7 @@
 """Named accessors over the Shadow Hand MjModel: addresses, ranges and derived constants.
 
 Everything a backend, task or transform needs to know about the model is read here once, from the
-MuJoCo model itself, so that no module hard-codes a width, an index or a range (STYLE.md rule 7).
+MuJoCo model itself, so that no module hard-codes a width, an index or a range.
 """
 
 from __future__ import annotations

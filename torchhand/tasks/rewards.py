@@ -1,4 +1,4 @@
-"""Reward terms and task predicates as pure batched functions (STYLE.md rule 6).
+"""Reward terms and task predicates as pure batched functions.
 
 Each function works on any leading batch shape and returns unweighted values; tasks weight and sum
 them (weights live in ``conf/task/*.yaml`` and the task constructors).

@@ -1,5 +1,5 @@
 """Run logging through TorchRL's loggers (``torchrl.record.loggers``), with the project's stable
-scalar names (STYLE.md rule 12) whatever the backend.
+scalar names whatever the backend.
 
 ``logger=`` picks the backend (conf/logger/*.yaml):
 

@@ -21,7 +21,7 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 
 from torchhand import keys
 from torchhand.data import TransitionWriter, transitions_from_batch
-from torchhand.errors import CheckpointNotFound, UserError, with_key
+from torchhand.errors import CheckpointNotFound, UserError, named
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
 from torchhand.training.agents import agent_kind, make_agent
@@ -44,7 +44,6 @@ from torchhand.training.policy import eval_env, evaluate_run, load_policy_into
 from torchhand.training.representation import make_representation
 from torchhand.training.schema import validate
 from torchhand.transforms import state_layout_of
-
 
 #: what a run reports (printed, and logged here: Hydra's config for the commands sends this
 #: logger to <run_dir>/train.log, so the log file holds the run's story and its results)
@@ -193,14 +192,6 @@ def _resolve_start(cfg) -> tuple[Run, Path | None]:
     return run, None
 
 
-def _load_start(key: str, value, checkpoint) -> dict:
-    """``load_checkpoint`` with the override that named the file (``key=value``) in front of any error about it."""
-    try:
-        return load_checkpoint(checkpoint)
-    except UserError as err:
-        raise with_key(key, value, err) from None
-
-
 def train(cfg: DictConfig, *, on_eval=None) -> dict:
     """Train the configured agent; return the final metrics (``eval/...`` and ``train/...``).
 
@@ -233,7 +224,9 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
 
     payload = None
     if resume_from:
-        payload = _load_start("checkpoint", cfg.checkpoint, resume_from) if cfg.checkpoint else _load_start("resume", "true", resume_from)
+        # the override that named the file goes in front of any error about it
+        with named(*(("checkpoint", cfg.checkpoint) if cfg.checkpoint else ("resume", "true"))):
+            payload = load_checkpoint(resume_from)
     frames = start_frames = int(payload["meta"]["frames"]) if payload else 0
     if payload:  # before anything is built: a refused resume costs nothing and names the overrides to pass
         check_same_recipe(payload["meta"], cfg)
@@ -248,7 +241,8 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         torch.set_rng_state(payload["rng"]["torch"])
         _load_replay(agent, run, frames)
     elif cfg.init_from:
-        start = _load_start("init_from", cfg.init_from, cfg.init_from)
+        with named("init_from", cfg.init_from):
+            start = load_checkpoint(cfg.init_from)
         check_compatible(start["meta"], current, source=f"init_from checkpoint {cfg.init_from}")
         load_policy_into(start, agent, env, with_optimizers=False)
 
