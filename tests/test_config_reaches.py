@@ -124,6 +124,8 @@ REACHES: dict[str, Reach | NotEnv] = {
     "task.options.spin_direction": Reach(-1, lambda env: _task(env).spin_direction),
     "task.options.tolerance": Reach(0.2, lambda env: _task(env).tolerance),
     "task.options.shake_std": Reach(0.2, lambda env: _task(env).shake_std),
+    # the training env's only (env_from_cfg(training=True)); test_rotate_terms checks evaluation never sees it
+    "task.train_options.goal_timeout": Reach(150, lambda env: _task(env).goal_timeout),
     "synergy.name": Reach("full18", lambda env: _one(env, SynergyProjection).synergy.name, group=True),
     "synergy.num_synergies": Reach(3, lambda env: _one(env, SynergyProjection).num_synergies, context=("synergy=human",)),
     "object.name": Reach("egg", lambda env: env.hand.object, group=True),
@@ -164,7 +166,8 @@ def _build(task, context, key=None, value=None, group=False):
             cfg = _compose("config", f"task={task}", *BASE, *context, f"{key.split('.')[0]}={value}")
         else:
             OmegaConf.update(cfg, key, value, merge=False)
-    return env_from_cfg(cfg, seed=0)
+    # train_options shape the training env only: read them from the env the policy trains on
+    return env_from_cfg(cfg, seed=0, training=key is not None and key.startswith("task.train_options"))
 
 
 @pytest.mark.parametrize(("task", "key"), [k for k in KEYS if isinstance(REACHES.get(k[1]), Reach)],

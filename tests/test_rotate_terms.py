@@ -81,6 +81,7 @@ def test_in_an_env_the_terms_follow_the_object_and_the_applied_targets():
     the physics received, and the weights reach the reward."""
     weights = {"turn_rate": 1.0, "spin": 0.5, "tilt": -0.1, "action_rate": -0.01}
     env = make_env("rotate", "cube", num_envs=4, seed=0, weights=weights)
+    torch.manual_seed(0)  # the random actions come from torch's global generator: the same ones in any test order
     td = env.rollout(12)
     terms = td["next", keys.REWARD_TERMS]
     step_change = (td["next", keys.APPLIED_ACTION] - td[keys.APPLIED_ACTION]).pow(2).sum(-1, keepdim=True)
@@ -90,3 +91,76 @@ def test_in_an_env_the_terms_follow_the_object_and_the_applied_targets():
     small = terms["turn_rate"].abs() < 0.9
     assert small.any()
     assert torch.allclose(terms["turn_rate"][small], (terms["progress"] / DT)[small], atol=0.1)
+
+
+def _rotate_task(env):
+    return next(t for t in env.transform if isinstance(t, RotateTask))
+
+
+def _hold(env, steps):
+    """``steps`` steps of the zero delta (the hand holds its pose), stepped by hand so that a done
+    hand is not reset under the test."""
+    td = env.reset()
+    out = []
+    for _ in range(steps):
+        td = env.step(td.set(keys.ACTION, torch.zeros(env.action_spec.shape)))
+        out.append(td["next"].select(keys.TRUNCATED, keys.TERMINATED, keys.DONE, keys.N_GOALS).clone())
+        td = td["next"]
+    return out
+
+
+def test_the_goal_timeout_truncates_an_episode_without_a_goal():
+    """Holding the cube still reaches no goal: the episode ends as truncated (the value bootstraps)
+    at step ``goal_timeout``, never terminated, and not before."""
+    env = make_env("rotate", "cube", seed=0, goal_timeout=6)
+    steps = _hold(env, 6)
+    assert [bool(s[keys.TRUNCATED]) for s in steps] == [False] * 5 + [True]
+    assert not any(bool(s[keys.TERMINATED]) for s in steps) and bool(steps[-1][keys.DONE])
+
+
+def test_a_reached_goal_restarts_the_timeout_clock():
+    env = make_env("rotate", "cube", seed=0, goal_timeout=6)
+    td = env.reset()
+    task = _rotate_task(env)
+    task.state["goal"] = td[keys.OBJECT_POSE][3:].clone()  # the goal is where the cube is: reached at once
+    truncated, goals = [], []
+    for _ in range(7):
+        td = env.step(td.set(keys.ACTION, torch.zeros(env.action_spec.shape)))
+        truncated.append(bool(td["next", keys.TRUNCATED]))
+        goals.append(int(td["next", keys.N_GOALS]))
+        td = td["next"]
+    assert goals[0] == 1 and truncated == [False] * 6 + [True]  # 6 steps after the goal at step 1
+
+
+def test_the_goal_timeout_clock_is_per_hand_and_restarts_only_for_the_reset_hands():
+    env = make_env("rotate", "cube", seed=0, num_envs=2, goal_timeout=4)
+    td = env.reset()
+    zero = torch.zeros(env.action_spec.shape)
+    for _ in range(3):
+        td = env.step(td.set(keys.ACTION, zero))["next"]
+    # reset hand 0 only, then two steps: hand 1 reaches 4 steps (truncated), hand 0 only 2
+    td.set("_reset", torch.tensor([[True], [False]]))
+    td = env.reset(td)
+    for _ in range(1):
+        td = env.step(td.set(keys.ACTION, zero))["next"]
+    assert td[keys.TRUNCATED].squeeze(-1).tolist() == [False, True]
+
+
+def test_the_goal_timeout_is_a_positive_step_count():
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ValueError, match="goal_timeout"):
+            RotateTask(hand_model("cube"), goal_timeout=bad)
+    assert RotateTask(hand_model("cube")).goal_timeout is None  # the thesis: no timeout
+
+
+def test_train_options_reach_the_training_env_only():
+    """``task.train_options`` (rotate's goal timeout) shape the MDP the policy trains on; every
+    evaluation builds the thesis's task without them."""
+    from hydra import compose, initialize_config_module
+
+    from torchhand.training.envs import env_from_cfg
+
+    with initialize_config_module("conf", version_base=None):
+        cfg = compose("train", overrides=["task=rotate", "task.train_options.goal_timeout=3", "env.num_envs=2"])
+    assert _rotate_task(env_from_cfg(cfg, seed=0, training=True)).goal_timeout == 3
+    assert _rotate_task(env_from_cfg(cfg, seed=0)).goal_timeout is None

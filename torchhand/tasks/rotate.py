@@ -47,6 +47,13 @@ class RotateTask(Task):
       penalty with a negative weight;
     - ``action_rate``: the squared change of the 20 actuator targets over the step: a penalty.
 
+    ``goal_timeout`` (not in the thesis; ``None``, off, by default) ends an episode as *truncated*
+    (not terminated: the value bootstraps, nothing was failed) when ``goal_timeout`` steps pass
+    without a goal reached, as Dactyl's per-goal timeout and IsaacGym's ``resetTime`` do. It is a
+    training setting: a hand that holds the object still stops filling the batch with 1000-step
+    episodes of nothing, and the next start is fresh. ``recipes.train`` gives it to the training env
+    only (``task.train_options``); evaluation keeps the thesis's 1000-step episodes.
+
     Terms: ``key_orientation`` (count), ``goal`` (0/1), ``drop``, ``progress`` (rad), ``turn_rate``,
     ``spin``, ``tilt`` (rad/s), ``action_rate``. Metric: :data:`~torchhand.keys.N_GOALS`.
 
@@ -73,6 +80,7 @@ class RotateTask(Task):
         tolerance: float = math.pi / 12,
         max_rate: float = 1.0,
         spin_direction: int = 1,
+        goal_timeout: int | None = None,
         seed: int | None = None,
         **kwargs,
     ):
@@ -89,6 +97,9 @@ class RotateTask(Task):
             raise ValueError(f"max_rate={max_rate} rad/s must be > 0")
         if spin_direction not in (1, -1):
             raise ValueError(f"spin_direction={spin_direction}: +1 (counter-clockwise about the axis) or -1")
+        if goal_timeout is not None and (isinstance(goal_timeout, bool) or not isinstance(goal_timeout, int) or goal_timeout < 1):
+            raise ValueError(f"goal_timeout={goal_timeout!r}: a positive number of steps per goal, or None (no timeout, the thesis)")
+        self.goal_timeout = goal_timeout
         self.axis, self.min_turn, self.key_spacing, self.tolerance = axis, float(min_turn), float(key_spacing), float(tolerance)
         self.max_rate, self.spin_direction = float(max_rate), int(spin_direction)
         self.dt = N_SUBSTEPS * float(hand.model.opt.timestep)  # one control step (s)
@@ -121,12 +132,14 @@ class RotateTask(Task):
         key_q = self.state.ensure("keys", (*batch, self.n_keys, 4))
         pending = self.state.ensure("pending", (*batch, self.n_keys), torch.bool, False)
         count = self.state.ensure("count", (*batch, 1), torch.int64, 0)
+        since = self.state.ensure("since", (*batch, 1), torch.int64, 0)
         new_goal, new_keys, valid = self._new_goals(quat)
         m = mask.unsqueeze(-1)
         self.state["goal"] = torch.where(m, new_goal, goal)
         self.state["keys"] = torch.where(m.unsqueeze(-1), new_keys, key_q)
         self.state["pending"] = torch.where(m, valid, pending)
         self.state["count"] = torch.where(m, torch.zeros_like(count), count)
+        self.state["since"] = torch.where(m, torch.zeros_like(since), since)
         tensordict_reset.set(keys.GOAL_QUAT, self.state["goal"].clone())
 
     def _rates(self, before: torch.Tensor, after: torch.Tensor, goal: torch.Tensor, moved: torch.Tensor) -> dict:
@@ -163,6 +176,8 @@ class RotateTask(Task):
         self.state["keys"] = torch.where(at_goal.unsqueeze(-1), new_keys, self.state["keys"])
         self.state["pending"] = torch.where(at_goal, valid, pending)
         self.state["count"] = self.state["count"] + at_goal.to(torch.int64)
+        # steps since the last goal (or the episode's start): goal_timeout's clock
+        self.state["since"] = torch.where(at_goal, torch.zeros_like(self.state["since"]), self.state["since"] + 1)
         next_tensordict.set(keys.GOAL_QUAT, self.state["goal"].clone())
         return {
             "key_orientation": reached.sum(-1, keepdim=True).float(),
@@ -172,6 +187,14 @@ class RotateTask(Task):
             **rates,
             "action_rate": action_rate,
         }
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        next_tensordict = super()._step(tensordict, next_tensordict)
+        if self.goal_timeout is not None:
+            timed_out = self.state["since"] >= self.goal_timeout
+            next_tensordict.set(keys.TRUNCATED, next_tensordict.get(keys.TRUNCATED) | timed_out)
+            next_tensordict.set(keys.DONE, next_tensordict.get(keys.DONE) | timed_out)
+        return next_tensordict
 
     def _metric(self):
         return self.state.tensors.get("count")

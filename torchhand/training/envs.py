@@ -40,18 +40,25 @@ def policy_keys(cfg: DictConfig) -> tuple[str, str]:
 
 
 def env_from_cfg(
-    cfg: DictConfig, *, object: str | None = None, seed: int | None = None, batched: bool = True, num_envs: int | None = None
+    cfg: DictConfig, *, object: str | None = None, seed: int | None = None, batched: bool = True, num_envs: int | None = None,
+    training: bool = False,
 ) -> HandEnv:
     """``make_env`` with the config's task, object, synergy and env options, plus obs normalization.
 
     ``batched=True`` (training, evaluation) steps ``env.num_envs`` hands at once on the native
     backend (``num_envs`` overrides that count; 1 builds one unbatched hand); ``batched=False``
     (videos) builds one unbatched hand.
+
+    ``training=True`` (the env the policy trains on) also applies ``task.train_options``: settings
+    of the training MDP that the thesis's evaluation must not see (rotate's ``goal_timeout``).
+    Every evaluation builds the env without them.
     """
     fm = fm_source(cfg)
     if fm_mode(cfg) in TRAINABLE:
         fm = None  # the encoder trains: it is the policy's first module (training/representation.py)
     options = OmegaConf.to_container(cfg.task.options, resolve=True)
+    if training:
+        options.update(OmegaConf.to_container(cfg.task.get("train_options", None) or {}, resolve=True))
     if not batched or cfg.env.backend != "native":
         num_envs = None
     elif num_envs is None:

@@ -71,7 +71,7 @@ def update_threads(cfg) -> int:
 
 def _worker_env(cfg_container: dict, seed: int):
     """Builds one collector worker's env in its own process (must be a picklable module function)."""
-    return env_from_cfg(OmegaConf.create(cfg_container), seed=seed)
+    return env_from_cfg(OmegaConf.create(cfg_container), seed=seed, training=True)
 
 
 def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Collector:
@@ -231,7 +231,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if payload:  # before anything is built: a refused resume costs nothing and names the overrides to pass
         check_same_recipe(payload["meta"], cfg)
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
-    env = env_from_cfg(cfg, seed=cfg.seed + frames)
+    env = env_from_cfg(cfg, seed=cfg.seed + frames, training=True)
     representation = make_representation(cfg, env)  # fm.mode finetune/auxiliary/self_predictive
     agent = make_agent(cfg, env, *policy_keys(cfg), representation=representation)
     current = layout(env, task, representation)
