@@ -91,7 +91,7 @@ def main() -> None:
         tested = killed + survived
         rows.append({"module": module, "mutants": sum(c.values()), "killed": killed, "survived": survived,
                      "not_tested": sum(c.values()) - tested, "score": killed / tested if tested else float("nan")})
-    print(f"| module | mutants | killed | survived | not covered | score |\n|---|---|---|---|---|---|")
+    print("| module | mutants | killed | survived | not covered | score |\n|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['module']} | {r['mutants']} | {r['killed']} | {r['survived']} | {r['not_tested']} | {r['score']:.1%} |")
     total_k, total_s = sum(r["killed"] for r in rows), sum(r["survived"] for r in rows)

@@ -50,7 +50,7 @@ def measure(loc: float, shift: float, n: int = 512, seed: int = 0) -> dict:
 
 def main() -> None:
     rows = [measure(loc, shift) for loc in (2.0, 6.0, 12.0) for shift in (0.0, 0.1, 0.5, 1.0, 2.0)]
-    print(f"| pre-tanh mean | shift | saturated | max abs log-ratio | ClipPPOLoss finite | bounded finite |\n|---|---|---|---|---|---|")
+    print("| pre-tanh mean | shift | saturated | max abs log-ratio | ClipPPOLoss finite | bounded finite |\n|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['loc']} | {r['shift']} | {r['saturated']:.0%} | {r['max_log_ratio']:.3g} | {r['clip_ppo_finite']} | {r['bounded_finite']} |")
     write_json_atomic(ROOT / "benchmarks" / "results" / "ppo_ratio_overflow.json", {"exp_limit": EXP_LIMIT, "rows": rows})

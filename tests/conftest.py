@@ -16,9 +16,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # slower (41 s against 13 s, measured here with the cores busy). The subprocesses inherit it.
 os.environ.setdefault("TORCHHAND_TORCH_THREADS", "1")
 
-from torchhand.envs.constants import OBJECTS, TOUCH_MODES  # noqa: E402
-from torchhand.synergies import SYNERGIES  # noqa: E402
-from torchhand.tasks import TASKS  # noqa: E402
+from torchhand.envs.constants import OBJECTS, TOUCH_MODES
+from torchhand.synergies import SYNERGIES
+from torchhand.tasks import TASKS
 
 ALL_OBJECTS = sorted(OBJECTS)
 ALL_TASKS = sorted(TASKS)

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 import torch
+from conftest import ALL_OBJECTS, ALL_TOUCH
 from torchrl.envs.utils import check_env_specs
 
-from conftest import ALL_OBJECTS, ALL_TOUCH
 from torchhand import keys
 from torchhand.envs import hand_model, make_base_env
 from torchhand.envs.constants import BACKENDS

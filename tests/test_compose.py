@@ -2,10 +2,10 @@
 
 import pytest
 import torch
+from conftest import ALL_OBJECTS, ALL_TASKS
 from torchrl.collectors import Collector
 from torchrl.envs.utils import check_env_specs
 
-from conftest import ALL_OBJECTS, ALL_TASKS
 from torchhand import keys, make_env
 from torchhand.tasks import TASKS, RewardTerm
 

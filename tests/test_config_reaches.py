@@ -18,11 +18,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import pytest
+from conftest import ALL_TASKS, ROOT
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import StepCounter
 
-from conftest import ALL_TASKS, ROOT
 from torchhand import keys
 from torchhand.tasks.base import Task
 from torchhand.training.envs import env_from_cfg, obs_norm_of

@@ -5,8 +5,7 @@ import math
 import pytest
 import torch
 
-from torchhand import keys
-from torchhand.envs import make_env
+from torchhand import keys, make_env
 from torchhand.training.evaluate import evaluate_policy
 
 
@@ -89,9 +88,9 @@ def test_the_evaluation_env_keeps_the_training_normalization_frozen():
     evaluations of one checkpoint would differ)."""
     from pathlib import Path
 
+    from conftest import state_tensors as flat
     from hydra import compose, initialize_config_dir
 
-    from conftest import state_tensors as flat
     from torchhand.training.envs import env_from_cfg, obs_norm_of
     from torchhand.training.policy import eval_env
 

@@ -10,9 +10,9 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import run_here, train_here
 from hydra import compose, initialize_config_dir
 
-from conftest import run_here, train_here
 from torchhand.experiments import plan_jobs
 from torchhand.training import load_checkpoint
 

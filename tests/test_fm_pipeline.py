@@ -10,16 +10,17 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import ALL_OBJECTS, ALL_TASKS, train_here
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
-from conftest import ALL_OBJECTS, ALL_TASKS, train_here
 from torchhand import keys, make_env
-from torchhand.data import FIELDS, TransitionWriter, chunk_dirs, collect_from_cfg, load_transitions, read_meta
+from torchhand.data import FIELDS, TransitionWriter, chunk_dirs, load_transitions, read_meta
 from torchhand.models.forward_model import encoder_of, load_forward_model, make_forward_model
 from torchhand.testing import RecordingEnv
+from torchhand.training.collect import collect_from_cfg
 from torchhand.training.forward_model import evaluate_forward_model, split_indices, train_forward_model
 from torchhand.transforms import DEFAULT_FM, AppliedAction, ForwardModelEncoding
 

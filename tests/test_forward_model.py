@@ -185,7 +185,11 @@ def test_per_sample_terms_are_averaged_over_the_batch():
     """The sensor term is a norm per sample, then the mean over samples (not one norm over the
     batch); the contact loss normalizes each predicted quaternion on its own; contact is predicted
     strictly above the threshold."""
-    from torchhand.objectives.forward_model_loss import CONTACT_THRESHOLD, forward_model_contact_loss, forward_model_metrics
+    from torchhand.objectives.forward_model_loss import (
+        CONTACT_THRESHOLD,
+        forward_model_contact_loss,
+        forward_model_metrics,
+    )
 
     touch = torch.tensor([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]])
     pred = torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # sample 0 misses one sensor: 5 * 0.25; sample 1 is right

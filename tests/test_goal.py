@@ -73,4 +73,4 @@ def test_goal_relative_needs_a_goal():
     env = make_env("lift", "cube", seed=0)
     with pytest.raises(ValueError, match="observes no 'goal_quat'"):
         env.append_transform(GoalRelative("z"))
-        env.observation_spec  # noqa: B018  (the spec is where the transform checks its input)
+        env.observation_spec  # the spec is where the transform checks its input

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 import torch
+from conftest import ALL_OBJECTS, ROOT
 from hydra import compose, initialize_config_dir
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from conftest import ALL_OBJECTS, ROOT
 from torchhand import make_base_env, make_env
 from torchhand.testing import NaNReward
 from torchhand.training import load_checkpoint, train

@@ -11,16 +11,23 @@ import mujoco
 import numpy as np
 import pytest
 import torch
+from conftest import ALL_OBJECTS, ALL_TASKS, ROOT, state_tensors
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs import StepCounter
 from torchrl.envs.utils import step_mdp
 
-from conftest import ALL_OBJECTS, ALL_TASKS, ROOT, state_tensors
 from torchhand import keys, make_base_env, make_env
 from torchhand.envs import hand_model
-from torchhand.envs.constants import OBJECT_GEOM, OBJECT_JOINT, OBJECT_SITE, PALM_SENSORS, TOUCH_SENSOR_PREFIX, WRIST_ACTUATORS
+from torchhand.envs.constants import (
+    OBJECT_GEOM,
+    OBJECT_JOINT,
+    OBJECT_SITE,
+    PALM_SENSORS,
+    TOUCH_SENSOR_PREFIX,
+    WRIST_ACTUATORS,
+)
 from torchhand.envs.model import RESET_MIN_HEIGHT
 from torchhand.tasks import TASKS, rewards
 from torchhand.tasks.base import EpisodeState
@@ -528,7 +535,7 @@ def test_relative_control_tolerances_and_the_shake_are_the_thesis_values():
     and the built env agree on each, so no path (config, Python API) trains with another value."""
     import inspect
 
-    from torchhand.envs.make import make_env as make
+    from torchhand.make import make_env as make
 
     cfg = {t: make_cfg(f"task={t}") for t in ALL_TASKS}
     assert cfg["lift"].env.max_delta == 0.1 == inspect.signature(make).parameters["max_delta"].default

@@ -25,8 +25,8 @@ import json
 
 import pytest
 import torch
-
 from conftest import train_here
+
 from torchhand.training import load_checkpoint
 
 # the thesis's action space and reward whatever recipes.train's lift default is (conf/train.yaml)

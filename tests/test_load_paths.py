@@ -5,11 +5,11 @@ checkpoint=) load the statistics and keep updating them."""
 
 import pytest
 import torch
+from conftest import ROOT, state_tensors
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from conftest import ROOT, state_tensors
 from torchhand.training import load_checkpoint
 from torchhand.training import policy as policy_module
 from torchhand.training.envs import env_from_cfg, obs_norm_of
@@ -94,6 +94,7 @@ def test_the_render_path(built_envs, tmp_path, monkeypatch):
     """``recipes.render`` (``render_from_cfg``): two episodes of the zoo policy rendered (MuJoCo's
     renderer stubbed out: the normalization, not the pixels, is the subject)."""
     from test_invariants import NoGLRenderer
+
     from torchhand import render
 
     monkeypatch.setattr(render.mujoco, "Renderer", NoGLRenderer)

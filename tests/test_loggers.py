@@ -6,10 +6,10 @@ import struct
 from pathlib import Path
 
 import pytest
+from conftest import ROOT
 from hydra import compose, initialize_config_dir
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from conftest import ROOT
 from torchhand.training import train
 from torchhand.training.logging import RunLogger
 

@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 import torch
+from conftest import ALL_OBJECTS, ALL_SYNERGIES, ALL_TASKS
 from torchrl.envs import RewardSum, StepCounter
 from torchrl.envs.utils import check_env_specs
 
-from conftest import ALL_OBJECTS, ALL_SYNERGIES, ALL_TASKS
 from torchhand import keys, make_env
 from torchhand.envs.gym_backend import HandObservation
+from torchhand.models.forward_model import make_forward_model
 from torchhand.synergies import ADHOC_GROUPS
 from torchhand.tasks import TASKS
-from torchhand.models.forward_model import make_forward_model
 from torchhand.transforms import AppliedAction, DeltaActionClip, ForwardModelEncoding, StateConcat, SynergyProjection
 
 

@@ -2,9 +2,9 @@
 
 import pytest
 import torch
+from conftest import ALL_OBJECTS, ALL_TASKS, ALL_TOUCH
 from torchrl.envs.utils import check_env_specs
 
-from conftest import ALL_OBJECTS, ALL_TASKS, ALL_TOUCH
 from torchhand import keys, make_base_env, make_env
 from torchhand.tasks import TASKS
 

@@ -5,11 +5,11 @@ import json
 
 import pytest
 import torch
+from conftest import ROOT, TASKS, run_here, train_here
 from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from conftest import ROOT, TASKS, run_here, train_here
 from torchhand import keys
 from torchhand.envs.constants import OBJECTS
 from torchhand.models.forward_model import make_forward_model
@@ -316,6 +316,7 @@ def test_every_trainable_mode_checkpoints_resumes_and_evaluates(mode, tmp_path):
 
 def test_exp7_plans_every_representation_on_every_task_and_object():
     from test_experiments import compose_exp
+
     from torchhand.experiments.runner import plan_jobs
 
     cfg = compose_exp("experiment=exp7_representations", "budget=smoke", "seeds=2")

@@ -6,12 +6,12 @@ import shutil
 
 import pytest
 import torch
+from conftest import ROOT, train_here
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from conftest import ROOT, train_here
 from torchhand import keys
 from torchhand.training import load_checkpoint
 from torchhand.training.agents import make_agent
@@ -116,7 +116,7 @@ def test_init_from_starts_from_the_saved_weights(trained, tmp_path):
 def test_a_resume_keeps_the_configs_learning_rate_and_the_checkpoints_moments(algo):
     """torch's Optimizer.load_state_dict brings back the saved learning rate; a resume with
     algo.optimizer.lr changed must train at the new one (the moments and step count still continue)."""
-    from torchhand.envs import make_env
+    from torchhand import make_env
     from torchhand.training.agents import make_agent
     from torchhand.training.policy import load_policy_into
 

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import run, run_here, train_cmd, train_here
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from conftest import run, run_here, train_cmd, train_here
 from torchhand.training import check_compatible, load_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,7 +90,7 @@ def test_sac_warm_up_ends_at_init_random_frames_even_with_a_smaller_buffer():
     SAC must still start its updates when the warm-up frames have been collected."""
     from hydra import compose, initialize_config_dir
 
-    from torchhand.envs import make_env
+    from torchhand import make_env
     from torchhand.training.agents import make_agent
 
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
@@ -114,7 +114,7 @@ def test_a_resumed_collector_plays_only_the_warm_ups_random_frames_that_are_left
     the checkpoint), one resumed during it only the rest."""
     from hydra import compose, initialize_config_dir
 
-    from torchhand.envs import make_env
+    from torchhand import make_env
     from torchhand.training.agents import make_agent
     from torchhand.training.train import make_collector
 
@@ -134,7 +134,7 @@ def test_non_finite_loss_skips_the_step_and_keeps_the_weights(algo):
     """A NaN in a batch (a reward here) must not reach the weights: the step is skipped and counted."""
     from hydra import compose, initialize_config_dir
 
-    from torchhand.envs import make_env
+    from torchhand import make_env
     from torchhand.training.agents import make_agent
 
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):

@@ -5,11 +5,11 @@ import ast
 import numpy as np
 import pytest
 import torch
+from conftest import ALL_SYNERGIES, ROOT
 from tensordict import TensorDict
 from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
-from conftest import ALL_SYNERGIES, ROOT
 from torchhand import keys
 from torchhand.envs import hand_model, make_base_env
 from torchhand.synergies import ADHOC_FIXED, ADHOC_GROUPS, human_eigengrasps, make_synergy

@@ -108,7 +108,7 @@ def test_workers_that_open_a_new_study_at_the_same_moment_all_join_it(tmp_path):
             barrier.wait()
             try:
                 optuna.create_study(study_name="s", storage=open_storage(db), load_if_exists=True)
-            except Exception as e:  # noqa: BLE001 - reported below with its message
+            except Exception as e:  # reported below with its message
                 errors.append(repr(e)[:300])
 
         workers = [threading.Thread(target=join) for _ in range(4)]

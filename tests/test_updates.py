@@ -14,7 +14,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from torchhand.envs import make_env
+from torchhand import make_env
 from torchhand.training.agents import make_agent
 
 CONF = Path(__file__).resolve().parents[1] / "conf"

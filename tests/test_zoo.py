@@ -5,8 +5,8 @@ import json
 
 import pytest
 import torch
-
 from conftest import run_here, state_tensors, train_here
+
 from torchhand import keys, zoo
 from torchhand.training import load_checkpoint, load_policy
 from torchhand.training.envs import obs_norm_of

@@ -188,7 +188,7 @@ def render_from_cfg(cfg) -> list[Path]:
     per checkpoint labelled with its task and object (``out`` default ``./videos``), e.g. the
     README's GIF of three zoo policies.
     """
-    from torchhand.envs.make import make_env
+    from torchhand.make import make_env
     from torchhand.training.checkpoint import run_dir_of
     from torchhand.training.policy import load_policy
 

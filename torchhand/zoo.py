@@ -1,4 +1,4 @@
-"""Trained policies that ship with torchhand: ``available()``, ``load(name)``, ``checkpoint=zoo:<name>``.
+"""Trained policies that ship with torchhand (application layer: loading a policy builds its env): ``available()``, ``load(name)``, ``checkpoint=zoo:<name>``.
 
 Each entry is ``torchhand/models/zoo/<name>.pt``: the actor and the observation normalization of a
 training run (no critic, no optimizer: under 1 MB), with the run's metadata and resolved config,
@@ -18,28 +18,14 @@ Examples:
 from __future__ import annotations
 
 import json
-from importlib import resources
 from pathlib import Path
 
-from torchhand.errors import UserError
-from torchhand.training.checkpoint import ZOO_PREFIX, load_checkpoint, run_dir_of, save_checkpoint
-
-ZOO_DIR = Path(str(resources.files("torchhand.models"))) / "zoo"
-
-
-def available() -> list[str]:
-    """The shipped policies' names."""
-    return sorted(p.stem for p in ZOO_DIR.glob("*.pt"))
-
-
-def path(name: str) -> Path:
-    """The file of zoo entry ``name``; an unknown name lists the available ones."""
-    name = name.removeprefix(ZOO_PREFIX)
-    file = ZOO_DIR / f"{name}.pt"
-    if not file.is_file():
-        raise UserError(f"no zoo policy {name!r}; available: {', '.join(available()) or '(none)'} "
-                         f"(use checkpoint=zoo:<name>, or a path to a .pt file)")
-    return file
+from torchhand.atomic import write_json_atomic
+from torchhand.checkpoint_io import ZOO_DIR, ZOO_PREFIX, load_checkpoint, run_dir_of, save_checkpoint
+from torchhand.checkpoint_io import zoo_available as available
+from torchhand.checkpoint_io import zoo_path as path
+from torchhand.training.evaluate import METRIC_NAMES
+from torchhand.training.policy import EVAL_SEED_OFFSET, LoadedPolicy, load_policy
 
 
 def metrics() -> dict:
@@ -57,8 +43,6 @@ def load(name: str, *, object: str | None = None, seed: int = 0, num_envs: int |
 
     ``policy, meta = load(name)`` (what this returned before) still unpacks, with a warning.
     """
-    from torchhand.training.policy import LoadedPolicy, load_policy
-
     env, policy, payload = load_policy(f"{ZOO_PREFIX}{name.removeprefix(ZOO_PREFIX)}", object=object, seed=seed,
                                        episodes=episodes, num_envs=num_envs)
     return LoadedPolicy(policy=policy, env=env, meta=payload["meta"], payload=payload)
@@ -67,8 +51,6 @@ def load(name: str, *, object: str | None = None, seed: int = 0, num_envs: int |
 def export(checkpoint: str | Path, name: str, *, evaluation: dict, out_dir: str | Path = ZOO_DIR) -> Path:
     """Write the actor and obs normalization of ``checkpoint`` as zoo entry ``name`` and record
     ``evaluation`` (what ``metrics()`` returns for it) in ``metrics.json``."""
-    from torchhand.atomic import write_json_atomic
-
     payload = load_checkpoint(checkpoint)
     modules = {k: v for k, v in payload["modules"].items() if k in ("actor", "obs_norm")}
     meta = {**payload["meta"], "zoo": {"name": name, "source": str(checkpoint)}}
@@ -82,9 +64,6 @@ def export(checkpoint: str | Path, name: str, *, evaluation: dict, out_dir: str 
 
 def evaluation_of_run(checkpoint: str | Path, *, seed: int | None = None) -> dict:
     """The evaluation a run recorded for its checkpoint (its ``eval.json``), as ``metrics.json`` keeps it."""
-    from torchhand.training.evaluate import METRIC_NAMES
-    from torchhand.training.policy import EVAL_SEED_OFFSET
-
     payload = load_checkpoint(checkpoint)
     meta = payload["meta"]
     data = json.loads((run_dir_of(checkpoint) / "eval.json").read_text())

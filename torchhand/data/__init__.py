@@ -1,6 +1,6 @@
 """Transition datasets for the forward model: recording, chunked memory-mapped storage, loading."""
 
-from torchhand.data.collect import collect, collect_from_cfg
+from torchhand.data.collect import collect
 from torchhand.data.transitions import (
     FIELDS,
     TransitionWriter,
@@ -16,7 +16,6 @@ __all__ = [
     "TransitionWriter",
     "chunk_dirs",
     "collect",
-    "collect_from_cfg",
     "load_transitions",
     "read_meta",
     "size_on_disk",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDictBase
 from torchrl.envs import Compose, EnvBase, StepCounter, TransformedEnv
 
 from torchhand.envs.constants import BACKENDS, OBJECTS, TOUCH_MODES, check_choice
@@ -136,6 +137,14 @@ def _diagnosed(err: NonFiniteAction, tensordict, observation_keys) -> NonFiniteA
             f"(their normalization, the forward model, the physics), not from the policy's weights."
         ))
     return NonFiniteAction(err.where, f"{err} Its observations were finite: the policy itself produced it.")
+
+
+def reset_mask(tensordict: TensorDictBase | None, batch_size: torch.Size) -> torch.Tensor:
+    """Bool mask of the envs being reset (``_reset`` entry, or all of them), shaped ``batch_size``."""
+    mask = None if tensordict is None else tensordict.get("_reset", None)
+    if mask is None:
+        return torch.ones(batch_size, dtype=torch.bool)
+    return mask.reshape(*batch_size, -1).any(-1)
 
 
 def set_seed(env: EnvBase, seed: int | None, *, static_seed: bool = False) -> int | None:

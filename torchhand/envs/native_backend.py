@@ -29,7 +29,14 @@ from torchrl.envs import EnvBase
 
 from torchhand import keys
 from torchhand.envs.constants import TOUCH_MODES
-from torchhand.envs.model import MAX_SPEED, N_SETTLE_STEPS, N_SUBSTEPS, RESET_MIN_HEIGHT, check_finite_action, hand_model
+from torchhand.envs.model import (
+    MAX_SPEED,
+    N_SETTLE_STEPS,
+    N_SUBSTEPS,
+    RESET_MIN_HEIGHT,
+    check_finite_action,
+    hand_model,
+)
 from torchhand.envs.reset import ResetOptions, sample_starts
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -90,7 +97,7 @@ class NativeHandEnv(EnvBase):
         num_envs: int | None = None,
         num_threads: int | None = None,
         touch: str = "continuous",
-        reset_options: ResetOptions = ResetOptions(),
+        reset_options: ResetOptions = ResetOptions(),  # noqa: B008 - frozen: one shared default is safe
         device="cpu",
     ):
         if num_envs is not None and (not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1):

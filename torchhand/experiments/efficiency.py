@@ -106,7 +106,7 @@ def efficiency_table(jobs, levels: dict, tasks: dict[str, str], window: int = WI
         median = statistics.fmean(middle) if None not in middle else None
         rows.append({"run": run, "task": task, "level": level, "seeds": [j.seed for j in members], "frames": reached,
                      "median": median, "budget": budget})
-        cell = lambda f: f"{f:,.0f}" if f is not None else f"> {budget:,}"  # noqa: E731
+        cell = lambda f: f"{f:,.0f}" if f is not None else f"> {budget:,}"  # noqa: E731, B023 - used in this iteration only
         body.append([run, f"{level:g}", ", ".join(f"{j.seed}: {cell(f)}" for j, f in zip(members, reached)), cell(median)])
     text = markdown_table(["run", "level", "frames to reach it, per seed", "median over seeds"], body) if body else ""
     return text, rows

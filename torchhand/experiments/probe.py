@@ -22,7 +22,6 @@ prints a table and writes ``probe.json`` (``--out``).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import torch

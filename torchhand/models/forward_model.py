@@ -32,6 +32,7 @@ from torch import nn
 from torchrl.modules import MLP
 
 from torchhand import keys
+from torchhand.checkpoint_io import load_checkpoint, save_checkpoint
 
 TOUCH_DIM = 92
 POSE_DIM = 7
@@ -152,8 +153,6 @@ def set_normalization(forward_model: TensorDictSequential, *, state_loc=None, st
 def save_forward_model(path: str | Path, forward_model: TensorDictSequential, meta: dict) -> Path:
     """Write a forward-model checkpoint atomically; ``meta`` must hold the ``hparams`` that
     :func:`make_forward_model` needs and the ``layout`` of the state it was trained on."""
-    from torchhand.training.checkpoint import save_checkpoint  # training imports models
-
     for field in ("hparams", "layout"):
         if field not in meta:
             raise ValueError(f"forward-model meta needs {field!r}")
@@ -163,8 +162,6 @@ def save_forward_model(path: str | Path, forward_model: TensorDictSequential, me
 def load_forward_model(path: str | Path) -> tuple[TensorDictSequential, dict]:
     """A forward model and its metadata from a checkpoint written by :func:`save_forward_model`
     (read with ``weights_only=True``). ``meta["id"]`` is a digest of the file, to tell models apart."""
-    from torchhand.training.checkpoint import load_checkpoint
-
     payload = load_checkpoint(path)
     meta = payload["meta"]
     if meta.get("kind") != FM_CHECKPOINT_KIND or "forward_model" not in payload["modules"]:

@@ -16,17 +16,9 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import Transform
 
 from torchhand import keys
-from torchhand.envs.base import follow_env_seed
+from torchhand.envs.base import follow_env_seed, reset_mask
 from torchhand.envs.model import HandModel
 from torchhand.tasks import rewards
-
-
-def reset_mask(tensordict: TensorDictBase | None, batch_size: torch.Size) -> torch.Tensor:
-    """Bool mask of the envs being reset (``_reset`` entry, or all of them), shaped ``batch_size``."""
-    mask = None if tensordict is None else tensordict.get("_reset", None)
-    if mask is None:
-        return torch.ones(batch_size, dtype=torch.bool)
-    return mask.reshape(*batch_size, -1).any(-1)
 
 
 class Task(Transform):

@@ -83,7 +83,7 @@ def _no_compiler() -> str | None:
         from torch._inductor.cpp_builder import get_cpp_compiler
 
         get_cpp_compiler()
-    except Exception as err:  # noqa: BLE001 - InvalidCxxCompiler, or the helper moved
+    except Exception as err:  # InvalidCxxCompiler, or the helper moved
         return f"no working C++ compiler was found ({type(err).__name__})"
     return None
 

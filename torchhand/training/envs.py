@@ -9,7 +9,7 @@ from torchrl.envs import CatTensors, ClipTransform, VecNormV2
 
 from torchhand import keys
 from torchhand.envs.base import HandEnv
-from torchhand.envs.make import make_env
+from torchhand.make import make_env
 from torchhand.training.representation import FM_CRITICS, TRAINABLE, actor_key, check_fm, fm_critic, fm_inputs, fm_mode
 from torchhand.transforms import ForwardModelEncoding, StableVecNorm, state_layout_of
 
@@ -57,8 +57,9 @@ def env_from_cfg(
     if fm_mode(cfg) in TRAINABLE:
         fm = None  # the encoder trains: it is the policy's first module (training/representation.py)
     options = OmegaConf.to_container(cfg.task.options, resolve=True)
-    if training:
-        options.update(OmegaConf.to_container(cfg.task.get("train_options", None) or {}, resolve=True))
+    train_options = cfg.task.get("train_options", None)
+    if training and train_options:
+        options.update(OmegaConf.to_container(train_options, resolve=True))
     if not batched or cfg.env.backend != "native":
         num_envs = None
     elif num_envs is None:

@@ -11,8 +11,6 @@ it stops with :class:`TrainingDiverged`, which names the last good checkpoint.
 
 from __future__ import annotations
 
-import math
-
 import torch
 from tensordict import TensorDictBase
 
@@ -90,6 +88,7 @@ def is_finite_state(state: dict) -> bool:
     must never replace a good one.
 
     Examples:
+        >>> import math
         >>> is_finite_state({"actor": {"w": torch.ones(2)}}), is_finite_state({"w": torch.tensor([math.inf])})
         (True, False)
     """

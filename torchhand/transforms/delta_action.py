@@ -12,7 +12,7 @@ from torchrl.data import Bounded, Composite
 from torchrl.envs import Transform
 
 from torchhand import keys
-from torchhand.tasks.base import reset_mask
+from torchhand.envs.base import reset_mask
 
 
 class DeltaActionClip(Transform):

@@ -1,20 +1,23 @@
-"""``make_env``: the standard torchhand environment, built from the library's pieces."""
+"""``make_env``: the standard torchhand environment, built from the library's pieces.
+
+It sits above the three packages it composes (``envs``, ``tasks``, ``transforms``) and below
+everything else, so that ``envs`` knows nothing of tasks or transforms (docs/architecture.md).
+"""
 
 from __future__ import annotations
 
 import inspect
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
-from collections.abc import Sequence
-
 from torchrl.envs import RewardSum, Transform
 
 from torchhand import keys
 from torchhand.envs.base import HandEnv, make_base_env
 from torchhand.envs.constants import check_choice
-from torchhand.tasks import TASKS, make_task
 from torchhand.errors import UserError
+from torchhand.tasks import TASKS, make_task
 from torchhand.transforms import (
     DEFAULT_LAYOUT,
     AppliedAction,
