@@ -69,7 +69,9 @@ def run_here(recipe, *args, check=True):
         # a throwaway directory instead (a test that gives run_dir= only would otherwise leave one)
         hydra_dir = tempfile.mkdtemp(prefix=f"run_here_{recipe}_")
         atexit.register(shutil.rmtree, hydra_dir, ignore_errors=True)  # kept for the test to read, gone with the worker
-        args.append(f"hydra.run.dir={hydra_dir}")
+        # before Hydra's own flags (--cfg job): argparse takes overrides only ahead of them
+        flag = next((i for i, a in enumerate(args) if a.startswith("-")), len(args))
+        args.insert(flag, f"hydra.run.dir={hydra_dir}")
     argv = [f"recipes/{recipe}.py", *args]
     out, err, status = io.StringIO(), io.StringIO(), 0
     # catch_warnings: each run warns afresh (a warning already shown in this process would

@@ -6,7 +6,6 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-from conftest import ALL_OBJECTS, ALL_TOUCH
 from torchrl.envs.utils import check_env_specs
 
 from torchhand import keys
@@ -14,6 +13,8 @@ from torchhand.envs import hand_model, make_base_env
 from torchhand.envs.constants import BACKENDS
 from torchhand.envs.gym_backend import gym_id
 from torchhand.geometry import quat_angle
+
+from conftest import ALL_OBJECTS, ALL_TOUCH
 
 WIDTHS = {
     keys.TOUCH: 92,

@@ -5,9 +5,10 @@ on the shipped file."""
 import json
 
 import pytest
-from conftest import ROOT
 
 from torchhand.experiments.campaign import CampaignError, add_seed, differences, main, parse_spec, recompute
+
+from conftest import ROOT
 
 SHIPPED = ROOT / "docs" / "data" / "exp2_cube_paper_campaign_seeds.json"
 

@@ -3,11 +3,12 @@ on a fixed batch (inductor drawing its random numbers as eager does: ``fallback_
 
 import pytest
 import torch
-from conftest import ROOT
 from hydra import compose, initialize_config_dir
 
 from torchhand.training.agents import make_agent
 from torchhand.training.envs import env_from_cfg, policy_keys
+
+from conftest import ROOT
 
 
 def agents(algo: str):

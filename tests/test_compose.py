@@ -2,12 +2,13 @@
 
 import pytest
 import torch
-from conftest import ALL_OBJECTS, ALL_TASKS
 from torchrl.collectors import Collector
 from torchrl.envs.utils import check_env_specs
 
 from torchhand import keys, make_env
 from torchhand.tasks import TASKS, RewardTerm
+
+from conftest import ALL_OBJECTS, ALL_TASKS
 
 
 def spin(td):

@@ -4,7 +4,6 @@ import inspect
 from pathlib import Path
 
 import pytest
-from conftest import ALL_OBJECTS, ALL_SYNERGIES, ALL_TASKS, ROOT
 from hydra import compose, initialize_config_dir
 from hydra.utils import get_method
 from omegaconf import OmegaConf
@@ -12,6 +11,8 @@ from omegaconf import OmegaConf
 from torchhand import keys
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg
+
+from conftest import ALL_OBJECTS, ALL_SYNERGIES, ALL_TASKS, ROOT
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import pytest
-from conftest import ALL_TASKS, ROOT
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import StepCounter
@@ -28,6 +27,8 @@ from torchhand.tasks.base import Task
 from torchhand.training.envs import env_from_cfg, obs_norm_of
 from torchhand.transforms import DEFAULT_FM, DeltaActionClip, ForwardModelEncoding, StateConcat, SynergyProjection
 from torchhand.transforms.walk import transforms_of
+
+from conftest import ALL_TASKS, ROOT
 
 #: the config groups whose keys configure the env (the rest configure the training)
 GROUPS = ("env", "task", "synergy", "object", "fm")
@@ -123,6 +124,8 @@ REACHES: dict[str, Reach | NotEnv] = {
     "task.options.max_rate": Reach(0.7, lambda env: _task(env).max_rate),
     "task.options.spin_direction": Reach(-1, lambda env: _task(env).spin_direction),
     "task.options.tolerance": Reach(0.2, lambda env: _task(env).tolerance),
+    "task.options.min_turn": Reach(0.7, lambda env: _task(env).min_turn),
+    "task.options.key_spacing": Reach(0.4, lambda env: _task(env).key_spacing),
     "task.options.shake_std": Reach(0.2, lambda env: _task(env).shake_std),
     # the training env's only (env_from_cfg(training=True)); test_rotate_terms checks evaluation never sees it
     "task.train_options.goal_timeout": Reach(150, lambda env: _task(env).goal_timeout),

@@ -17,7 +17,8 @@ def python_blocks_of(path: Path) -> list[str]:
 
 #: every composition the docs show: (file, block index)
 COMPOSITIONS = [("docs/compose.md", i) for i in range(len(python_blocks_of(ROOT / "docs" / "compose.md")))] + [
-    ("README.md", i) for i in range(len(python_blocks_of(ROOT / "README.md")))]
+    ("README.md", i) for i in range(len(python_blocks_of(ROOT / "README.md")))] + [
+    ("docs/tasks.md", i) for i in range(len(python_blocks_of(ROOT / "docs" / "tasks.md")))]
 
 
 @pytest.mark.parametrize("page, index", COMPOSITIONS)
@@ -28,9 +29,16 @@ def test_every_composition_in_the_docs_runs_and_passes_torchrls_checks(page, ind
     from torchrl.envs import EnvBase
     from torchrl.envs.utils import check_env_specs
 
+    from torchhand.tasks import TASKS
+
     block = python_blocks_of(ROOT / page)[index]
     namespace = {"__name__": "docs_example"}
-    exec(compile(block, f"{page} python block {index}", "exec"), namespace)
+    registered = dict(TASKS)
+    try:
+        exec(compile(block, f"{page} python block {index}", "exec"), namespace)
+    finally:  # "Add a task" registers one: the registry is the process's, the other tests expect the four
+        for name in set(TASKS) - set(registered):
+            TASKS.pop(name)
     # an env, or a loaded policy's (torchhand.load_policy, zoo.load)
     envs = [v for v in namespace.values() if isinstance(v, EnvBase)] + [
         v.env for v in namespace.values() if isinstance(getattr(v, "env", None), EnvBase)]

@@ -88,11 +88,12 @@ def test_the_evaluation_env_keeps_the_training_normalization_frozen():
     evaluations of one checkpoint would differ)."""
     from pathlib import Path
 
-    from conftest import state_tensors as flat
     from hydra import compose, initialize_config_dir
 
     from torchhand.training.envs import env_from_cfg, obs_norm_of
     from torchhand.training.policy import eval_env
+
+    from conftest import state_tensors as flat
 
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=["task=lift", "object=egg", "run_dir=/tmp/unused", "env.num_envs=4",

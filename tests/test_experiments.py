@@ -10,11 +10,12 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import run_here, train_here
 from hydra import compose, initialize_config_dir
 
 from torchhand.experiments import plan_jobs
 from torchhand.training import load_checkpoint
+
+from conftest import run_here, train_here
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = str(ROOT / "conf")

@@ -12,11 +12,12 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import run, run_here, train_cmd, train_here
 
 from torchhand import keys, make_env
 from torchhand.data import chunk_dirs, load_transitions
 from torchhand.training import load_checkpoint
+
+from conftest import run, run_here, train_cmd, train_here
 
 ROOT = Path(__file__).resolve().parents[1]
 

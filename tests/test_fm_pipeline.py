@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import ALL_OBJECTS, ALL_TASKS, train_here
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from tensordict import TensorDict
@@ -23,6 +22,8 @@ from torchhand.testing import RecordingEnv
 from torchhand.training.collect import collect_from_cfg
 from torchhand.training.forward_model import evaluate_forward_model, split_indices, train_forward_model
 from torchhand.transforms import DEFAULT_FM, AppliedAction, ForwardModelEncoding
+
+from conftest import ALL_OBJECTS, ALL_TASKS, train_here
 
 ROOT = Path(__file__).resolve().parents[1]
 

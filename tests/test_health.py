@@ -6,7 +6,6 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import ALL_OBJECTS, ROOT
 from hydra import compose, initialize_config_dir
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -14,6 +13,8 @@ from torchhand import make_base_env, make_env
 from torchhand.testing import NaNReward
 from torchhand.training import load_checkpoint, train
 from torchhand.training.health import HEALTH_SCALARS, TrainingDiverged, is_finite_state
+
+from conftest import ALL_OBJECTS, ROOT
 
 train_module = __import__("torchhand.training.train", fromlist=["env_from_cfg"])  # the module, not the function
 

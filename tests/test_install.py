@@ -9,6 +9,7 @@ import venv
 from pathlib import Path
 
 import pytest
+
 from conftest import ROOT
 
 COMMANDS = ["torchhand-train", "torchhand-evaluate", "torchhand-render", "torchhand-experiment", "torchhand-tune"]

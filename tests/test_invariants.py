@@ -11,7 +11,6 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-from conftest import ALL_OBJECTS, ALL_TASKS, ROOT, state_tensors
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from tensordict import TensorDict
@@ -33,6 +32,8 @@ from torchhand.tasks import TASKS, rewards
 from torchhand.tasks.base import EpisodeState
 from torchhand.transforms import DeltaActionClip
 from torchhand.transforms.walk import transforms_of
+
+from conftest import ALL_OBJECTS, ALL_TASKS, ROOT, state_tensors
 
 CONF = ROOT / "conf"
 SENSOR, JOINT, ACTUATOR, SITE = (mujoco.mjtObj.mjOBJ_SENSOR, mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR,

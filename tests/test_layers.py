@@ -69,3 +69,16 @@ def test_a_planted_upward_import_breaks_the_contract(tmp_path):
     out = _lint(cwd=tmp_path)
     assert out.returncode != 0 and "BROKEN" in out.stdout
     assert "torchhand.tasks.lift -> torchhand.training.policy" in out.stdout
+
+
+def test_names_that_moved_still_work_with_a_warning():
+    import torchhand
+    from torchhand.envs import make_env
+    from torchhand.training.collect import collect_from_cfg
+
+    with pytest.warns(FutureWarning, match="torchhand.make_env"):
+        env = make_env("lift", "cube")
+    assert env.action_spec.shape == torchhand.make_env("lift", "cube").action_spec.shape
+    import torchhand.data
+
+    assert torchhand.data.collect_from_cfg.__wrapped__ is collect_from_cfg

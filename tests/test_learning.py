@@ -25,9 +25,10 @@ import json
 
 import pytest
 import torch
-from conftest import train_here
 
 from torchhand.training import load_checkpoint
+
+from conftest import train_here
 
 # the thesis's action space and reward whatever recipes.train's lift default is (conf/train.yaml)
 COMMON = ["task=lift", "object=egg", "env=default", "synergy=adhoc", "task.options.weights.drop=-10.0", "debug=smoke", "eval_episodes=64", "logger=none", "torch_threads=1", "seed=0"]

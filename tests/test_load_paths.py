@@ -5,7 +5,6 @@ checkpoint=) load the statistics and keep updating them."""
 
 import pytest
 import torch
-from conftest import ROOT, state_tensors
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -13,6 +12,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchhand.training import load_checkpoint
 from torchhand.training import policy as policy_module
 from torchhand.training.envs import env_from_cfg, obs_norm_of
+
+from conftest import ROOT, state_tensors
 
 #: a shipped policy with observation normalization (its statistics are the reference)
 ZOO = "zoo:lift-cube"

@@ -6,12 +6,13 @@ import struct
 from pathlib import Path
 
 import pytest
-from conftest import ROOT
 from hydra import compose, initialize_config_dir
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from torchhand.training import train
 from torchhand.training.logging import RunLogger
+
+from conftest import ROOT
 
 RUN = ["task=lift", "object=egg", "debug=smoke", "total_frames=2048", "eval_episodes=1", "torch_threads=1", "seed=3"]
 

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import torch
-from conftest import ALL_OBJECTS, ALL_SYNERGIES, ALL_TASKS
 from torchrl.envs import RewardSum, StepCounter
 from torchrl.envs.utils import check_env_specs
 
@@ -13,6 +12,8 @@ from torchhand.models.forward_model import make_forward_model
 from torchhand.synergies import ADHOC_GROUPS
 from torchhand.tasks import TASKS
 from torchhand.transforms import AppliedAction, DeltaActionClip, ForwardModelEncoding, StateConcat, SynergyProjection
+
+from conftest import ALL_OBJECTS, ALL_SYNERGIES, ALL_TASKS
 
 
 @pytest.mark.parametrize("synergy", ALL_SYNERGIES)

@@ -2,11 +2,12 @@
 
 import pytest
 import torch
-from conftest import ALL_OBJECTS, ALL_TASKS, ALL_TOUCH
 from torchrl.envs.utils import check_env_specs
 
 from torchhand import keys, make_base_env, make_env
 from torchhand.tasks import TASKS
+
+from conftest import ALL_OBJECTS, ALL_TASKS, ALL_TOUCH
 
 OBS = [keys.TOUCH, keys.OBJECT_POSE, keys.OBJECT_VEL, keys.JOINT_POS, keys.JOINT_VEL, keys.ACTUATOR_POS, keys.REST_CTRL]
 #: the backends are bit-identical; any difference at all is a bug

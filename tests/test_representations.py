@@ -5,7 +5,6 @@ import json
 
 import pytest
 import torch
-from conftest import ROOT, TASKS, run_here, train_here
 from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -20,6 +19,8 @@ from torchhand.training.envs import env_from_cfg, layout, policy_keys
 from torchhand.training.representation import FM_MODES, make_representation
 from torchhand.training.schema import ConfigError, validate
 from torchhand.transforms import ForwardModelEncoding
+
+from conftest import ROOT, TASKS, run_here, train_here
 
 TRAINABLE = ["finetune", "auxiliary", "self_predictive"]
 # the default run keeps the mode with the most parts (encoder in the actor, decoder beside it,

@@ -6,7 +6,6 @@ import shutil
 
 import pytest
 import torch
-from conftest import ROOT, train_here
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from tensordict import TensorDict
@@ -16,6 +15,8 @@ from torchhand import keys
 from torchhand.training import load_checkpoint
 from torchhand.training.agents import make_agent
 from torchhand.training.envs import env_from_cfg, policy_keys
+
+from conftest import ROOT, train_here
 
 SMOKE = ["task=lift", "object=egg", "debug=smoke", "total_frames=2048", "eval_episodes=4", "algo.frames_per_batch=512"]
 

@@ -4,11 +4,12 @@ per mistake naming the key, the value and what is allowed; the recipes print it 
 import itertools
 
 import pytest
-from conftest import ALL_OBJECTS, ALL_TASKS, ROOT, run_here
 from hydra import compose, initialize_config_dir
 
 from torchhand.training import train
 from torchhand.training.schema import RULES, ConfigError, problems, validate
+
+from conftest import ALL_OBJECTS, ALL_TASKS, ROOT, run_here
 
 CONF = str(ROOT / "conf")
 EXPERIMENTS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("exp*.yaml"))

@@ -12,10 +12,11 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import run, run_here, train_cmd, train_here
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from torchhand.training import check_compatible, load_checkpoint, save_checkpoint
+
+from conftest import run, run_here, train_cmd, train_here
 
 ROOT = Path(__file__).resolve().parents[1]
 SCALARS = ["train/reward", "train/episode_reward", "perf/fps", "loss/objective", "reward/palm", "train/off_palm"]

@@ -5,7 +5,6 @@ import ast
 import numpy as np
 import pytest
 import torch
-from conftest import ALL_SYNERGIES, ROOT
 from tensordict import TensorDict
 from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import check_env_specs
@@ -15,6 +14,8 @@ from torchhand.envs import hand_model, make_base_env
 from torchhand.synergies import ADHOC_FIXED, ADHOC_GROUPS, human_eigengrasps, make_synergy
 from torchhand.testing import RecordingEnv
 from torchhand.transforms import DEFAULT_LAYOUT, DeltaActionClip, StateConcat, SynergyProjection
+
+from conftest import ALL_SYNERGIES, ROOT
 
 HAND = hand_model("cube")
 NAMES = HAND.actuator_names

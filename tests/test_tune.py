@@ -14,11 +14,12 @@ from contextlib import closing
 import optuna
 import pytest
 import yaml
-from conftest import ROOT, run_here
 from hydra import compose, initialize_config_dir
 from optuna.trial import TrialState
 
 from torchhand.experiments.tune import SearchSpaceError, _fail_orphans, open_storage, run_study, validate_space
+
+from conftest import ROOT, run_here
 
 
 def compose_tune(*overrides):

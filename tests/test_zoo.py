@@ -5,12 +5,13 @@ import json
 
 import pytest
 import torch
-from conftest import run_here, state_tensors, train_here
 
 from torchhand import keys, zoo
 from torchhand.training import load_checkpoint, load_policy
 from torchhand.training.envs import obs_norm_of
 from torchhand.training.evaluate import evaluate_policy
+
+from conftest import run_here, state_tensors, train_here
 
 
 def test_the_zoo_lists_its_entries_and_names_them_on_a_typo():

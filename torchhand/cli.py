@@ -23,6 +23,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
+from torchhand.conf import register_task_configs, stored_options
 from torchhand.errors import UserError
 
 #: where the console scripts find the configs (Hydra's package search path)
@@ -136,7 +137,7 @@ def check_config_groups(overrides: list[str], conf_dir: Path) -> None:
             values = list(override.sweep_string_iterator()) if override.is_sweep_override() else [override.value()]
         except HydraException:
             continue  # a malformed override, a flag's value or a range sweep: Hydra itself reports what is wrong
-        options = sorted(p.stem for p in folder.glob("*.yaml"))
+        options = sorted({p.stem for p in folder.glob("*.yaml")} | set(stored_options(group)))
         for value in values:
             if isinstance(value, str) and value not in options and not any(ch in value for ch in "*?$"):
                 close = difflib.get_close_matches(value, options, n=1)
@@ -196,6 +197,7 @@ def hydra_entry(job, config_path: str, config_name: str, job_name: str):
     app = hydra.main(version_base="1.3", config_path=config_path, config_name=config_name)(user_errors(job_name, job))
 
     def main():
+        register_task_configs()  # the tasks registered since torchhand.conf was imported
         try:
             if job_name == "train":
                 sys.argv[1:] = with_study(sys.argv[1:])

@@ -54,8 +54,8 @@ GOAL_OBS = {"absolute": (keys.GOAL_QUAT,), "relative": (keys.GOAL_REL_QUAT, keys
 
 
 def state_layout(task: str, goal_in_state: bool | None = None, goal_obs: str = "absolute") -> tuple[str, ...]:
-    """The ``state`` layout ``make_env`` uses: eq. (3.3), plus the goal for rotate (Table 4.3) as
-    ``goal_obs`` says (:data:`GOAL_OBS`).
+    """The ``state`` layout ``make_env`` uses: eq. (3.3), plus the goal for a task that has one
+    (``Task.has_goal``: rotate, Table 4.3) as ``goal_obs`` says (:data:`GOAL_OBS`).
 
     Examples:
         >>> state_layout("rotate")[-1]
@@ -66,10 +66,12 @@ def state_layout(task: str, goal_in_state: bool | None = None, goal_obs: str = "
         ('goal_rel_quat', 'goal_error')
     """
     check_choice("goal_obs", goal_obs, GOAL_OBS)
+    check_choice("task", task, TASKS)
     if goal_in_state is None:
-        goal_in_state = task == "rotate"
-    if goal_in_state and task != "rotate":
-        raise UserError(f"goal_in_state=True: the {task!r} task has no goal; only 'rotate' does")
+        goal_in_state = TASKS[task].has_goal
+    if goal_in_state and not TASKS[task].has_goal:
+        with_goal = ", ".join(repr(name) for name, cls in TASKS.items() if cls.has_goal)
+        raise UserError(f"goal_in_state=True: the {task!r} task has no goal; these do: {with_goal}")
     return (*DEFAULT_LAYOUT, *GOAL_OBS[goal_obs]) if goal_in_state else DEFAULT_LAYOUT
 
 

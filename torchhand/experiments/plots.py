@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import re
 from collections import defaultdict
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
+
+from torchhand.tasks import TASKS
 
 REWARD_TAGS = ("train/episode_reward", "train/reward")
 FM_TAGS = ("fm/train_loss", "fm/val_loss")
@@ -20,7 +23,23 @@ _SEED = re.compile(r"^seed\d+$")
 _PERIOD = re.compile(r"^p(\d+)_(\w+)$")
 OBJECT_COLOURS = {"cube": "#4c72b0", "egg": "#dd8452", "pen": "#55a868"}
 #: the thesis's trained controller on the cube, Table 4.4 (stabilize: Table 4.2, PPO), drawn as lines
-THESIS_CUBE = {"explore": 8.61, "rotate": 0.23, "lift": 0.64, "stabilize": 59.0}
+class _ThesisCube(Mapping):
+    """task -> the thesis's trained result on the cube (``Task.thesis_cube``), for the tasks that have one."""
+
+    def _known(self):
+        return {name: cls.thesis_cube for name, cls in TASKS.items() if cls.thesis_cube is not None}
+
+    def __getitem__(self, task):
+        return self._known()[task]
+
+    def __iter__(self):
+        return iter(self._known())
+
+    def __len__(self):
+        return len(self._known())
+
+
+THESIS_CUBE: Mapping[str, float] = _ThesisCube()
 
 
 def _save(fig, path: Path) -> Path:
@@ -249,8 +268,6 @@ def plot_efficiency(root: str | Path, levels: dict, out_dir: str | Path | None =
     import matplotlib.pyplot as plt
 
     from torchhand.experiments.efficiency import WINDOW, trailing_mean
-    from torchhand.tasks import TASKS
-
     root = Path(root)
     out_dir = Path(out_dir) if out_dir else root / "plots"
     written = []

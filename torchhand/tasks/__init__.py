@@ -21,10 +21,38 @@ TASKS: dict[str, type[Task]] = {
 }
 
 
+def register_task(cls: type[Task]) -> type[Task]:
+    """Add a task of your own to the registry (``make_env(cls.name, ...)``, ``task=<name>`` in the
+    recipes with a ``conf/task/<name>.yaml``); usable as a class decorator. docs/tasks.md, "Add a task".
+
+    Examples:
+        >>> from torchhand import keys
+        >>> @register_task
+        ... class Hold(LiftTask):
+        ...     name = "hold_doc"
+        ...     description = "lift's reward, with its own name"
+        >>> "hold_doc" in TASKS
+        True
+        >>> _ = TASKS.pop("hold_doc")
+    """
+    if not (isinstance(cls, type) and issubclass(cls, Task)):
+        raise TypeError(f"register_task({cls!r}): a subclass of torchhand.tasks.Task")
+    name = getattr(cls, "name", None)
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"{cls.__name__}.name={name!r}: give the task a name (an identifier, e.g. 'spin')")
+    if name in TASKS and TASKS[name] is not cls:
+        raise ValueError(f"a task named {name!r} is registered already ({TASKS[name].__module__}.{TASKS[name].__name__})")
+    for attr in ("metric_key", "default_weights"):
+        if not hasattr(cls, attr):
+            raise TypeError(f"{cls.__name__} has no {attr}: a task declares its metric key and default weights")
+    TASKS[name] = cls
+    return cls
+
+
 def make_task(name: str, hand: HandModel, **options) -> Task:
     """Build the task ``name`` for ``hand``'s object; ``options`` go to its constructor."""
     check_choice("task", name, TASKS)
     return TASKS[name](hand, **options)
 
 
-__all__ = ["TASKS", "ExploreTask", "LiftTask", "RewardTerm", "RotateTask", "StabilizeTask", "Task", "make_task"]
+__all__ = ["TASKS", "ExploreTask", "LiftTask", "RewardTerm", "RotateTask", "StabilizeTask", "Task", "make_task", "register_task"]

@@ -20,6 +20,8 @@ from torchhand.envs.base import follow_env_seed, reset_mask
 from torchhand.envs.model import HandModel
 from torchhand.tasks import rewards
 
+METRIC_REDUCTIONS = ("last", "mean")
+
 
 class Task(Transform):
     """Base of the four thesis tasks. Subclasses define the terms, their default weights and the metric.
@@ -35,10 +37,34 @@ class Task(Transform):
     """
 
     name: ClassVar[str]
+    #: one line for listings (``recipes.train --help``, the docs)
+    description: ClassVar[str] = ""
     metric_key: ClassVar[str]
+    #: what the metric means per episode (the tables' "key metric (...)")
+    metric_name: ClassVar[str] = "metric"
+    #: how an episode's metric reduces over its steps: ``"last"`` (a count or length at the end)
+    #: or ``"mean"`` (a share of steps, lift's off-palm)
+    metric_reduction: ClassVar[str] = "last"
     default_weights: ClassVar[dict[str, float]]
-    #: base-env options (``make_base_env`` keywords) this task uses by default (thesis Table 4.3).
+    #: base-env options (``make_base_env`` keywords) this task uses by default (thesis Table 4.3):
+    #: its reset distribution and episode length
     env_defaults: ClassVar[dict] = {}
+    #: whether the task has a goal the policy must see (the state then carries it by default)
+    has_goal: ClassVar[bool] = False
+    #: the thesis's trained result on the cube (the plots' reference line), if it has one
+    thesis_cube: ClassVar[float | None] = None
+    #: frames a training run takes by default (Table 4.3's per-task budget for the thesis's tasks)
+    total_frames: ClassVar[int] = 100_000
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if cls.metric_reduction not in METRIC_REDUCTIONS:
+            raise TypeError(f"{cls.__name__}.metric_reduction={cls.metric_reduction!r}: one of {', '.join(METRIC_REDUCTIONS)}")
+
+    @classmethod
+    def episode_metric(cls, values: torch.Tensor) -> torch.Tensor:
+        """The metric of an episode from its per-step values ``[T, ...]`` (:attr:`metric_reduction`)."""
+        return values.float().mean(0) if cls.metric_reduction == "mean" else values[-1].float()
 
     def __init__(self, hand: HandModel, *, weights: dict[str, float] | None = None, drop_threshold: float | None = None):
         super().__init__(in_keys=[keys.OBJECT_POSE, keys.TOUCH], out_keys=[keys.REWARD])

@@ -32,7 +32,12 @@ class LiftTask(Task):
     """
 
     name = "lift"
+    description = "lift the object off the palm and hold it up (eq. 3.5)"
     metric_key = keys.OFF_PALM
+    metric_name = "share of steps off the palm"
+    metric_reduction = "mean"
+    thesis_cube = 0.64
+    total_frames = 700_000  # Table 4.3
     default_weights = {"palm": 1.0, "height": 10.0, "drop": -10.0}
     env_defaults = {"randomize_orientation": True, "randomize_position": True, "max_steps": 100}
 

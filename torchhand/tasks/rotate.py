@@ -65,7 +65,12 @@ class RotateTask(Task):
     """
 
     name = "rotate"
+    description = "turn the object to goal orientations about one axis (Alg. 3.2, eq. 3.4)"
     metric_key = keys.N_GOALS
+    metric_name = "goals per episode"
+    has_goal = True
+    thesis_cube = 0.23
+    total_frames = 800_000  # Table 4.3
     default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0, "progress": 0.0,
                        "turn_rate": 0.0, "spin": 0.0, "tilt": 0.0, "action_rate": 0.0}
     env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000}

@@ -30,7 +30,11 @@ class StabilizeTask(Task):
     """
 
     name = "stabilize"
+    description = "hold the object while the wrist shakes (experiment 1, Table 4.1)"
     metric_key = keys.STEP_COUNT
+    metric_name = "episode length (steps)"
+    thesis_cube = 59.0
+    total_frames = 100_000  # Table 4.3
     default_weights = {"drop": -20.0}
     env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 100, "initial_wrist": "random"}
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import torch
@@ -15,21 +16,30 @@ from torchhand.atomic import write_json_atomic
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
 
-#: what each task's key metric means per episode
-METRIC_NAMES = {
-    "explore": "distinct orientations per episode",
-    "rotate": "goals per episode",
-    "lift": "share of steps off the palm",
-    "stabilize": "episode length (steps)",
-}
+
+class _MetricNames(Mapping):
+    """What each registered task's key metric means per episode (``Task.metric_name``), read from
+    the registry at each lookup, so that a task registered later is in it."""
+
+    def __getitem__(self, task: str) -> str:
+        return TASKS[task].metric_name
+
+    def __iter__(self):
+        return iter(TASKS)
+
+    def __len__(self) -> int:
+        return len(TASKS)
+
+
+#: task name -> what its key metric means per episode
+METRIC_NAMES: Mapping[str, str] = _MetricNames()
 
 
 def episode_metric(task: str, episode) -> float:
-    """The task's key metric for one episode's rollout (``episode["next", ...]``)."""
-    values = episode["next", TASKS[task].metric_key].float()
-    if task == "lift":
-        return values.mean().item()
-    return values[-1].item()
+    """The task's key metric for one episode's rollout (``episode["next", ...]``), reduced over the
+    steps as the task says (``Task.metric_reduction``)."""
+    cls = TASKS[task]
+    return cls.episode_metric(episode["next", cls.metric_key]).mean().item()
 
 
 def _stats(values: list[float]) -> dict:

@@ -121,7 +121,7 @@ def batch_stats(batch, task: str) -> dict[str, float]:
     if done.any():
         stats["train/episode_reward"] = nxt[keys.EPISODE_REWARD][done].mean().item()
         stats["train/episode_length"] = nxt[keys.STEP_COUNT][done].float().mean().item()
-    if task == "lift":
+    if TASKS[task].metric_reduction == "mean":  # a share of steps: every step of the batch counts
         stats[f"train/{metric_key}"] = nxt[metric_key].float().mean().item()
     elif done.any():
         stats[f"train/{metric_key}"] = nxt[metric_key][done].float().mean().item()

@@ -8,6 +8,8 @@ options:
   goal_in_state: true
   axis: z
   tolerance: 0.2617993877991494     # 15 degrees
+  min_turn: 0.5235987755982988      # 30 degrees: the smallest goal turn (eq. 3.4)
+  key_spacing: 0.5235987755982988   # 30 degrees between the key orientations on the way (Alg. 3.2)
   goal_obs: absolute                # absolute (goal_quat, the thesis) | relative (goal_rel_quat, goal_error) | both
   max_rate: 1.0                     # rad/s: the clip of turn_rate, spin and tilt
   spin_direction: 1                 # spin's direction about the axis: +1 counter-clockwise, -1

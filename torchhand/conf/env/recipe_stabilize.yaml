@@ -1,4 +1,0 @@
-# recipes.train's default for stabilize (conf/train.yaml): the thesis's settings
-defaults:
-  - default
-  - _self_
