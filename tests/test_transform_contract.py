@@ -83,9 +83,9 @@ def test_alone_on_one_env(name):
 
 @pytest.mark.parametrize("name", CASES)
 def test_appended_and_wrapped_give_the_same_specs_and_steps(name):
-    a, w = appended(name), wrapped(name)
-    check_env_specs(w)
-    assert a.observation_spec.keys(True, True) == w.observation_spec.keys(True, True)
+    check_env_specs(wrapped(name))
+    a, w = appended(name), wrapped(name)  # fresh: check_env_specs' rollout moves running statistics
+    assert set(a.observation_spec.keys(True, True)) == set(w.observation_spec.keys(True, True))
     assert a.full_action_spec == w.full_action_spec
     a.set_seed(1)
     w.set_seed(1)

@@ -74,6 +74,11 @@ class GoalRelative(Transform):
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         return self._write(tensordict_reset)
 
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        # outside an env (a replay buffer's transform, a module): the same two keys from the stored
+        # step, as TorchRL's multi-key transforms (CatTensors) do; Transform.forward would go key by key
+        return self._write(tensordict)
+
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         goal_key = self.in_keys[1]
         if goal_key not in observation_spec.keys(True):
