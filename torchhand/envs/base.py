@@ -36,19 +36,23 @@ def make_base_env(
     Args:
         object: ``"cube"``, ``"egg"`` or ``"pen"``.
         backend: ``"native"`` (the default: ``num_envs`` hands stepped in one batched MuJoCo rollout
-            call, ``batch_size=[num_envs]``) or ``"gym"`` (gymnasium-robotics through TorchRL's
-            ``GymWrapper``, one hand). Both give the same keys, specs and trajectories.
+            call, ``batch_size=[num_envs]``), ``"gym"`` (gymnasium-robotics through TorchRL's
+            ``GymWrapper``, one hand) or ``"warp"`` (``num_envs`` hands as the worlds of one MuJoCo
+            Warp batch held on ``device``, for a GPU: ``pip install torchhand[warp]``; see
+            :mod:`torchhand.envs.warp_backend`). All give the same keys and specs; native and gym
+            the same trajectories bit for bit, warp to a float32 tolerance (docs/scaling.md).
         seed: seeds the env's generator; the same seed and actions give the same trajectory.
         touch: ``"continuous"`` (raw sensordata), ``"boolean"`` (reading > 0) or ``"log"`` (log(1+x)).
-        num_envs: hands in the batch (native backend; ``batch_size=[num_envs]``); ``None``: one hand,
-            ``batch_size=[]``.
+        num_envs: hands in the batch (native and warp backends; ``batch_size=[num_envs]``); ``None``:
+            one hand, ``batch_size=[]``.
         num_threads: rollout threads of the native backend (default: up to one per core).
         randomize_position: add N(0, ``position_std``) (m) per axis to the object's start.
         randomize_orientation: rotate the object's start by uniform [-pi, pi] Euler angles.
         position_std: see ``randomize_position``; thesis value 0.005 m.
         initial_wrist: wrist targets (rad) held from reset, ``"random"`` per episode, or ``None``.
         max_steps: episode length (steps of 40 ms).
-        device: torch device of the env's tensors.
+        device: torch device of the env's tensors; with ``backend="warp"`` also where the physics
+            runs (``"cuda"``, or ``"cpu"``: Warp's CPU device, slow, for tests).
 
     Examples:
         >>> env = make_base_env("egg", seed=0)
@@ -76,6 +80,13 @@ def make_base_env(
 
         raw, hand = make_gym_env(object, touch, reset_options, device=device)
         env = HandEnv(raw, Compose(HandObservation(hand), StepCounter(max_steps)), hand=hand)
+    elif backend == "warp":
+        if num_threads is not None:
+            raise ValueError(f"num_threads={num_threads!r} sets the native backend's rollout threads; the warp backend has none (leave it None)")
+        from torchhand.envs.warp_backend import WarpHandEnv
+
+        raw = WarpHandEnv(object, num_envs=num_envs, touch=touch, reset_options=reset_options, device=device)
+        env = HandEnv(raw, Compose(StepCounter(max_steps)), hand=raw.hand)
     else:
         from torchhand.envs.native_backend import NativeHandEnv
 

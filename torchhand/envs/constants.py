@@ -19,7 +19,8 @@ TOUCH_MODES: dict[str, tuple[str, str]] = {
     "log": ("ContinuousTouchSensors", "log"),
 }
 
-BACKENDS = ("native", "gym")
+#: ``"warp"`` needs the optional MuJoCo Warp install (``pip install torchhand[warp]``)
+BACKENDS = ("native", "gym", "warp")
 
 HAND_PREFIX = "robot0:"
 TOUCH_SENSOR_PREFIX = "robot0:TS_"
