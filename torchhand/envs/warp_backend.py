@@ -155,9 +155,10 @@ class WarpHandEnv(EnvBase):
         if num_envs is not None and (not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1):
             raise ValueError(f"num_envs={num_envs!r} must be a positive integer (or None for one unbatched hand)")
         wp, mjw = import_warp()
+        wp_device = warp_device(wp, torch.device(device))  # before EnvBase touches a device that may not exist
         super().__init__(batch_size=torch.Size([] if num_envs is None else [num_envs]), device=device)
         self._wp, self._mjw = wp, mjw
-        self._wp_device = warp_device(wp, self.device)
+        self._wp_device = wp_device
         num_envs = 1 if num_envs is None else num_envs
         self.hand = hand = hand_model(object)
         self.touch_mode = touch
