@@ -12,6 +12,9 @@ from conftest import ALL_OBJECTS, ALL_TOUCH
 from torchhand import keys
 from torchhand.envs import hand_model, make_base_env
 from torchhand.envs.constants import BACKENDS
+
+#: the MuJoCo C backends; the optional warp backend has its own (slow) tests: tests/test_warp_backend.py
+C_BACKENDS = tuple(b for b in BACKENDS if b != "warp")
 from torchhand.envs.gym_backend import gym_id
 from torchhand.geometry import quat_angle
 
@@ -31,7 +34,7 @@ def mj(env):
     return env.base_env._env.unwrapped
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", C_BACKENDS)
 @pytest.mark.parametrize("touch", ALL_TOUCH)
 @pytest.mark.parametrize("object", ALL_OBJECTS)
 def test_specs_and_keys(object, touch, backend):
@@ -111,7 +114,7 @@ def _trajectory(seed, actions, backend="native", **options):
     return torch.stack(frames)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", C_BACKENDS)
 def test_same_seed_same_trajectory_bit_for_bit(backend):
     actions = torch.rand(15, 20, generator=torch.Generator().manual_seed(0)) * 2 - 1
     a, b = _trajectory(3, actions, backend), _trajectory(3, actions, backend)

@@ -27,8 +27,12 @@ pen      2.2e-4  1.4e-6      3.0e-5     3.0e-7    8.5e-6
 The bounds are ~5-10x the largest of those; over a longer horizon the two drift apart as two
 float64 runs with a 1e-7 perturbation would (chaos through contacts), so parity is checked for a
 few steps, as a physics engine's port is. They are far below what a wrong backend gives: one
-substep fewer per step, the warm start carried over between steps, sensors read after the last
-substep, or touch addresses off by one each break one of them by 10x-1000x (tried by hand).
+substep fewer per step, sensors read after the last substep, control targets off by 10 % of their
+range, touch addresses off by one, or the pool's starts taken in the wrong order each fail it
+(tried by planting each). One deviation stays below them: carrying MuJoCo Warp's warm start over
+from the previous env step instead of zeroing it changes nothing measurable here (its Newton solve
+converges to the same forces within float32 noise), so the zeroing, kept for fidelity to the
+native backend (where it decides bit-parity with gym), is not pinned by this test.
 """
 
 import sys
@@ -200,8 +204,9 @@ def test_seed_and_episode_ends(warp):
     env = make_env("lift", "egg", backend="warp", num_envs=2, seed=4, max_steps=3)
     td = env.rollout(7, break_when_any_done=False)  # crosses episode ends: automatic partial resets
     assert torch.isfinite(td["next", keys.STATE]).all() and td["next", keys.DONE].sum() >= 4
-    again = make_env("lift", "egg", backend="warp", num_envs=2, seed=4, max_steps=3)
-    env.set_seed(4), again.set_seed(4)
+    env.reset(td[:, -1]["next"].clone().set("_reset", torch.tensor([[True], [False]])))  # leaves a settled start in the pool
+    again = make_env("lift", "egg", backend="warp", num_envs=2, seed=0, max_steps=3)
+    env.set_seed(4), again.set_seed(4)  # the same seed: the same starts, whatever came before
     torch.manual_seed(0)
     first = env.rollout(4, break_when_any_done=False)
     torch.manual_seed(0)
