@@ -21,11 +21,11 @@ from torchhand.envs.model import HandModel
 from torchhand.tasks import rewards
 
 
-def reset_mask(tensordict: TensorDictBase | None, batch_size: torch.Size) -> torch.Tensor:
-    """Bool mask of the envs being reset (``_reset`` entry, or all of them), shaped ``batch_size``."""
+def reset_mask(tensordict: TensorDictBase | None, batch_size: torch.Size, device=None) -> torch.Tensor:
+    """Bool mask of the envs being reset (``_reset`` entry, or all of them on ``device``), shaped ``batch_size``."""
     mask = None if tensordict is None else tensordict.get("_reset", None)
     if mask is None:
-        return torch.ones(batch_size, dtype=torch.bool)
+        return torch.ones(batch_size, dtype=torch.bool, device=device)
     return mask.reshape(*batch_size, -1).any(-1)
 
 
@@ -101,12 +101,13 @@ class Task(Transform):
         if hasattr(self, "set_seed"):
             # a task of an outer Compose is not reached by TorchRL's TransformedEnv.set_seed
             follow_env_seed(self)
-        mask = reset_mask(tensordict, tensordict_reset.batch_size)
+        device = tensordict_reset.device
+        mask = reset_mask(tensordict, tensordict_reset.batch_size, device)
         self._reset_episode(tensordict_reset, mask)
         shape = (*tensordict_reset.batch_size, 1)
         for name in self.default_weights:
-            tensordict_reset.set(keys.reward_term(name), torch.zeros(shape))
-        tensordict_reset.set(keys.DROPPED, torch.zeros(shape, dtype=torch.bool))
+            tensordict_reset.set(keys.reward_term(name), torch.zeros(shape, device=device))
+        tensordict_reset.set(keys.DROPPED, torch.zeros(shape, dtype=torch.bool, device=device))
         self._write_metric(tensordict_reset)
         return tensordict_reset
 
@@ -142,10 +143,10 @@ class EpisodeState:
     def __init__(self):
         self.tensors: dict[str, torch.Tensor] = {}
 
-    def ensure(self, name: str, shape: torch.Size, dtype=torch.float32, fill=0) -> torch.Tensor:
+    def ensure(self, name: str, shape: torch.Size, dtype=torch.float32, fill=0, device=None) -> torch.Tensor:
         t = self.tensors.get(name)
-        if t is None or t.shape != shape:
-            t = torch.full(shape, fill, dtype=dtype)
+        if t is None or t.shape != shape or (device is not None and t.device != torch.device(device)):
+            t = torch.full(shape, fill, dtype=dtype, device=device)
             self.tensors[name] = t
         return t
 

@@ -64,10 +64,10 @@ class ExploreTask(Task):
     def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
         batch = tensordict_reset.batch_size
         quat = tensordict_reset.get(keys.OBJECT_POSE)[..., 3:]
-        visited = self.state.ensure("visited", (*batch, self.n_bins), torch.bool, False)
-        claimed = self.state.ensure("claimed", (*batch, len(KEY_TURNS)), torch.bool, False)
-        count = self.state.ensure("count", (*batch, 1), torch.int64, 0)
-        targets = self.state.ensure("targets", (*batch, len(KEY_TURNS), 4))
+        visited = self.state.ensure("visited", (*batch, self.n_bins), torch.bool, False, device=quat.device)
+        claimed = self.state.ensure("claimed", (*batch, len(KEY_TURNS)), torch.bool, False, device=quat.device)
+        count = self.state.ensure("count", (*batch, 1), torch.int64, 0, device=quat.device)
+        targets = self.state.ensure("targets", (*batch, len(KEY_TURNS), 4), device=quat.device)
         m = mask.unsqueeze(-1)
         first = torch.nn.functional.one_hot(rewards.orientation_bin(quat), self.n_bins).bool()
         self.state["visited"] = torch.where(m, first, visited)

@@ -104,11 +104,11 @@ class RotateTask(Task):
     def _new_goals(self, quat: torch.Tensor):
         """Goal [..., 4] and keys [..., K, 4] (with a validity mask) from orientations ``quat``."""
         batch = quat.shape[:-1]
-        u = torch.rand((*batch, 2), generator=self.generator)
+        u = torch.rand((*batch, 2), generator=self.generator).to(quat.device)  # drawn on the CPU: the same goals on any device
         sign = torch.where(u[..., 1:] < 0.5, -1.0, 1.0)
         turn = sign * (self.min_turn + (math.pi - self.min_turn) * u[..., :1])  # [..., 1]
         goal = quat_mul(quat_from_axis_angle(self.axis, turn[..., 0]), quat)
-        steps = torch.arange(1, self.n_keys + 1, dtype=quat.dtype) * self.key_spacing
+        steps = torch.arange(1, self.n_keys + 1, dtype=quat.dtype, device=quat.device) * self.key_spacing
         key_angles = sign * steps  # [..., K]
         keys_q = quat_mul(quat_from_axis_angle(self.axis, key_angles), quat.unsqueeze(-2).expand(*batch, self.n_keys, 4))
         valid = steps < turn.abs() - 1e-6
@@ -117,10 +117,10 @@ class RotateTask(Task):
     def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
         batch = tensordict_reset.batch_size
         quat = tensordict_reset.get(keys.OBJECT_POSE)[..., 3:]
-        goal = self.state.ensure("goal", (*batch, 4))
-        key_q = self.state.ensure("keys", (*batch, self.n_keys, 4))
-        pending = self.state.ensure("pending", (*batch, self.n_keys), torch.bool, False)
-        count = self.state.ensure("count", (*batch, 1), torch.int64, 0)
+        goal = self.state.ensure("goal", (*batch, 4), device=quat.device)
+        key_q = self.state.ensure("keys", (*batch, self.n_keys, 4), device=quat.device)
+        pending = self.state.ensure("pending", (*batch, self.n_keys), torch.bool, False, device=quat.device)
+        count = self.state.ensure("count", (*batch, 1), torch.int64, 0, device=quat.device)
         new_goal, new_keys, valid = self._new_goals(quat)
         m = mask.unsqueeze(-1)
         self.state["goal"] = torch.where(m, new_goal, goal)

@@ -105,7 +105,7 @@ class DeltaActionClip(Transform):
         start = torch.minimum(torch.maximum(position, low), high)
         previous = None if tensordict is None else tensordict.get(self.target_key, None)
         if previous is not None:
-            mask = reset_mask(tensordict, tensordict_reset.batch_size).unsqueeze(-1)
+            mask = reset_mask(tensordict, tensordict_reset.batch_size, position.device).unsqueeze(-1)
             start = torch.where(mask, start, previous)
         tensordict_reset.set(self.target_key, start)
         return tensordict_reset
