@@ -42,7 +42,7 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from conftest import ALL_OBJECTS
+from conftest import ALL_OBJECTS, ALL_TASKS, ROOT
 from torchhand import keys, make_base_env, make_env
 from torchhand.errors import UserError
 
@@ -112,6 +112,24 @@ def test_cuda_without_a_gpu_is_a_clear_error(warp):
         make_base_env("cube", backend="warp", num_envs=2, device="cuda")
 
 
+def _compose(*overrides):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose("train", overrides=["run_dir=unused", *overrides])
+
+
+def test_warp_gpu_config_composes_and_validates():
+    from torchhand.training.config import fit_budget
+    from torchhand.training.schema import validate
+
+    cfg = _compose("env=warp_gpu", "device=cuda")  # python -m recipes.train env=warp_gpu device=cuda
+    assert cfg.env.backend == "warp" and cfg.env.num_envs == 4096 and cfg.env.device == "cuda"
+    validate(cfg)
+    fitted, _ = fit_budget(cfg.copy())
+    assert fitted.algo.frames_per_batch % 4096 == 0  # whole env steps of the batch, as for native
+
+
 # --- on Warp's CPU device ----------------------------------------------------------------------------
 @pytest.mark.slow
 def test_specs_and_batch(warp):
@@ -150,6 +168,26 @@ def test_parity_with_native(warp, object):
     moved = (b[keys.JOINT_POS][-1] - td_n[keys.JOINT_POS]).abs().max()
     assert moved > 30 * TOL[keys.JOINT_POS]  # the hands moved far more than the tolerance
     assert not a[keys.SIM_RESET].any() and not b[keys.SIM_RESET].any()
+
+
+@pytest.mark.slow
+def test_the_training_config_builds_a_warp_env(warp):
+    from torchhand.training.envs import env_from_cfg
+
+    cfg = _compose("env=warp_gpu", "device=cpu", "env.num_envs=2")
+    env = env_from_cfg(cfg, seed=0)
+    assert env.base_env.__class__.__name__ == "WarpHandEnv" and env.batch_size == (2,)
+    td = env.rollout(2, break_when_any_done=False)
+    assert torch.isfinite(td["next", keys.STATE]).all()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_every_task_runs_on_warp(warp, task):
+    env = make_env(task, "pen", backend="warp", num_envs=2, seed=0, max_steps=2)
+    check_env_specs(env)
+    td = env.rollout(3, break_when_any_done=False)  # across an episode end
+    assert torch.isfinite(td["next", keys.REWARD]).all() and torch.isfinite(td["next", keys.STATE]).all()
 
 
 @pytest.mark.slow

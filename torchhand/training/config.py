@@ -28,7 +28,7 @@ def fit_budget(cfg: DictConfig) -> tuple[DictConfig, list[str]]:
 
     algo = cfg.algo
     # The collector steps every env of the batch together: batches are whole numbers of env steps.
-    n_envs = int(cfg.env.get("num_envs") or 1) if cfg.env.backend == "native" else 1
+    n_envs = int(cfg.env.get("num_envs") or 1) if cfg.env.backend != "gym" else 1
     if n_envs > 1:
         shrink(algo, "frames_per_batch", math.ceil(algo.frames_per_batch / n_envs) * n_envs)
     from torchhand.training.agents import agent_kind

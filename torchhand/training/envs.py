@@ -45,14 +45,14 @@ def env_from_cfg(
     """``make_env`` with the config's task, object, synergy and env options, plus obs normalization.
 
     ``batched=True`` (training, evaluation) steps ``env.num_envs`` hands at once on the native
-    backend (``num_envs`` overrides that count; 1 builds one unbatched hand); ``batched=False``
+    and warp backends (``num_envs`` overrides that count; 1 builds one unbatched hand); ``batched=False``
     (videos) builds one unbatched hand.
     """
     fm = fm_source(cfg)
     if fm_mode(cfg) in TRAINABLE:
         fm = None  # the encoder trains: it is the policy's first module (training/representation.py)
     options = OmegaConf.to_container(cfg.task.options, resolve=True)
-    if not batched or cfg.env.backend != "native":
+    if not batched or cfg.env.backend == "gym":
         num_envs = None
     elif num_envs is None:
         num_envs = cfg.env.get("num_envs", None)
@@ -68,6 +68,7 @@ def env_from_cfg(
         touch=cfg.env.touch,
         num_envs=num_envs,
         num_threads=cfg.env.get("num_threads", None),
+        device=cfg.env.get("device", "cpu"),  # the warp backend's physics device (conf/env/warp_gpu.yaml)
         seed=seed,
         fm=fm,
         **options,

@@ -83,7 +83,7 @@ def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = 
 
 def _eval_batch(cfg, episodes: int | None) -> int:
     """Hands an evaluation of ``episodes`` episodes steps at once (1: one unbatched hand)."""
-    if episodes is None or cfg.env.backend != "native":
+    if episodes is None or cfg.env.backend == "gym":
         return 1
     return max(1, min(int(episodes), int(cfg.env.get("num_envs") or 1)))
 

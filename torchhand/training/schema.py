@@ -135,7 +135,7 @@ RULES: dict[str, Rule] = {
     "env.max_delta": _num("largest target change per step, a fraction of each half range", 0.1, 0, 2, low_open=True),
     "env.control": _choice("relative or absolute targets", ["delta", "absolute"]),
     "env.touch": _choice("touch sensor mode", ["continuous", "boolean", "log"]),
-    "env.backend": _choice("physics backend", ["native", "gym"]),
+    "env.backend": _choice("physics backend", ["native", "gym", "warp"]),
     "env.obs_norm": _bool("running mean/std of the state"),
     "algo.hidden_sizes": Rule("ints", "units per hidden layer", "[256,256]", low=1),
     "algo.frames_per_batch": _int("frames per collector batch", 4096, 1),
