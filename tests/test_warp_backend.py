@@ -227,6 +227,19 @@ def test_partial_reset_leaves_the_other_hands(warp):
 
 
 @pytest.mark.slow
+def test_graphs_replay_the_same_physics(warp):
+    """The captured graphs (the default) give the physics of MuJoCo Warp's kernels launched one by one."""
+    envs = [make_base_env("cube", backend="warp", num_envs=2, seed=2, randomize_orientation=True) for _ in range(2)]
+    envs[1].base_env.use_graph = False
+    tds = [e.reset() for e in envs]
+    acts = walk(3, tds[0][keys.REST_CTRL], seed=3)
+    a, b = (run(e, td, acts) for e, td in zip(envs, tds))
+    for key in TOL:
+        assert torch.equal(tds[0][key], tds[1][key]) and torch.equal(a[key], b[key]), key
+    assert envs[0].base_env._graphs and not envs[1].base_env._graphs
+
+
+@pytest.mark.slow
 def test_unstable_hand_restarts_alone(warp):
     env = make_base_env("pen", backend="warp", num_envs=3, seed=0)
     td = env.reset()

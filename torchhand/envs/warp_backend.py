@@ -132,8 +132,10 @@ class WarpHandEnv(EnvBase):
             slow, for tests and machines without a GPU).
         nconmax, njmax: contacts and constraint rows allocated per world (:data:`NCONMAX`,
             :data:`NJMAX`).
-        graph: on CUDA, replay each env step (and the reset settle) as a captured CUDA graph
-            rather than launching MuJoCo Warp's kernels one by one (default: on for CUDA).
+        graph: replay each env step (and the reset settle) as a Warp graph captured at its first
+            call (a CUDA graph on a GPU) rather than launching MuJoCo Warp's kernels one by one from
+            Python: the same results, ~10x faster on Warp's CPU device, where launches dominate
+            (default: on).
         deterministic: MuJoCo Warp's deterministic mode (stable contact order, invariant atomic
             sums): on a GPU, the same seed and actions then give the same trajectory run to run, at
             a cost in speed. Warp's CPU device runs kernels in order and is deterministic anyway.
@@ -164,7 +166,7 @@ class WarpHandEnv(EnvBase):
         self.touch_mode = touch
         self.reset_options = reset_options
         self.num_envs = num_envs
-        self.use_graph = self._wp_device.is_cuda if graph is None else bool(graph and self._wp_device.is_cuda)
+        self.use_graph = True if graph is None else bool(graph)
         mjm = hand.model
         template = mujoco.MjData(mjm)
         mujoco.mj_forward(mjm, template)
@@ -259,27 +261,33 @@ class WarpHandEnv(EnvBase):
     # --- physics --------------------------------------------------------------------------------
     def _launch(self, name: str, d, fn) -> None:
         """Run ``fn`` (MuJoCo Warp calls on ``d``) on the env's Warp device, ordered after the torch
-        work that wrote its inputs and before the torch work that reads its outputs; on CUDA replayed
-        as a CUDA graph captured at the first call (``graph``)."""
+        work that wrote its inputs and before the torch work that reads its outputs; replayed as a
+        graph captured at the first call (``graph``): the arrays it reads and writes stay the same."""
         wp = self._wp
         first = self.compile_seconds is None
         started = time.perf_counter()
+        cuda = self._wp_device.is_cuda
         with wp.ScopedDevice(self._wp_device):
-            if not self._wp_device.is_cuda:
-                fn()  # Warp's CPU device runs each launch to completion before it returns
-            else:
+            # Warp's CPU device runs each launch to completion before it returns; on CUDA Warp's
+            # stream waits for torch's, and torch's for Warp's after (no host synchronization)
+            warp_stream = wp.get_stream(self._wp_device) if cuda else None
+            if cuda:
                 torch_stream = wp.stream_from_torch(torch.cuda.current_stream(self.device))
-                warp_stream = wp.get_stream(self._wp_device)
                 warp_stream.wait_stream(torch_stream)
-                if not self.use_graph:
-                    fn()
-                else:
-                    key = (name, id(d))
-                    if key not in self._graphs:
-                        with wp.ScopedCapture(stream=warp_stream) as capture:
-                            fn()
-                        self._graphs[key] = capture.graph
-                    wp.capture_launch(self._graphs[key], stream=warp_stream)
+            key = (name, id(d))
+            if self.use_graph and key not in self._graphs:
+                try:
+                    with wp.ScopedCapture(stream=warp_stream) as capture:
+                        fn()  # recorded, not run
+                    self._graphs[key] = capture.graph
+                except Exception as err:  # noqa: BLE001  (a driver or Warp that cannot capture: run eagerly)
+                    LOGGER.warning("graph capture of MuJoCo Warp's %s failed (%s); launching its kernels one by one", name, err)
+                    self.use_graph = False
+            if self.use_graph:
+                wp.capture_launch(self._graphs[key], stream=warp_stream)
+            else:
+                fn()
+            if cuda:
                 torch_stream.wait_stream(warp_stream)
         if first:
             if self._wp_device.is_cuda:
