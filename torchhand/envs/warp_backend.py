@@ -259,10 +259,13 @@ class WarpHandEnv(EnvBase):
         return td
 
     # --- physics --------------------------------------------------------------------------------
-    def _launch(self, name: str, d, fn) -> None:
-        """Run ``fn`` (MuJoCo Warp calls on ``d``) on the env's Warp device, ordered after the torch
-        work that wrote its inputs and before the torch work that reads its outputs; replayed as a
-        graph captured at the first call (``graph``): the arrays it reads and writes stay the same."""
+    def _launch(self, name: str, d, fn, *, repeat: int = 1, before=None, graph: bool = True) -> None:
+        """Run ``before()`` once, then ``fn`` (MuJoCo Warp calls on ``d``) ``repeat`` times, on the
+        env's Warp device, ordered after the torch work that wrote their inputs and before the torch
+        work that reads their outputs. ``fn`` is replayed as a graph captured at its first call
+        (``use_graph`` and ``graph``): the arrays it reads and writes stay the same. Capturing costs
+        about as much as running (on Warp's CPU device ~0.4 s for 20 substeps), so only the 20
+        substeps of one env step are captured, once per Warp batch; the settle replays them."""
         wp = self._wp
         first = self.compile_seconds is None
         started = time.perf_counter()
@@ -274,47 +277,46 @@ class WarpHandEnv(EnvBase):
             if cuda:
                 torch_stream = wp.stream_from_torch(torch.cuda.current_stream(self.device))
                 warp_stream.wait_stream(torch_stream)
-            key = (name, id(d))
-            if self.use_graph and key not in self._graphs:
+            if before is not None:
+                before()
+            key, use_graph = (name, id(d)), graph and self.use_graph
+            if use_graph and key not in self._graphs:
                 try:
                     with wp.ScopedCapture(stream=warp_stream) as capture:
                         fn()  # recorded, not run
                     self._graphs[key] = capture.graph
                 except Exception as err:  # noqa: BLE001  (a driver or Warp that cannot capture: run eagerly)
                     LOGGER.warning("graph capture of MuJoCo Warp's %s failed (%s); launching its kernels one by one", name, err)
-                    self.use_graph = False
-            if self.use_graph:
-                wp.capture_launch(self._graphs[key], stream=warp_stream)
-            else:
-                fn()
+                    self.use_graph = use_graph = False
+            for _ in range(repeat):
+                if use_graph:
+                    wp.capture_launch(self._graphs[key], stream=warp_stream)
+                else:
+                    fn()
             if cuda:
                 torch_stream.wait_stream(warp_stream)
         if first:
-            if self._wp_device.is_cuda:
+            if cuda:
                 wp.synchronize_device(self._wp_device)
             self.compile_seconds = time.perf_counter() - started
             LOGGER.info("MuJoCo Warp's first %s on %s took %.1f s (kernel compile or cache load)", name, self._wp_device, self.compile_seconds)
 
     def _substeps(self, d, nstep: int) -> None:
-        """``nstep`` substeps of every world of ``d`` with its ``ctrl`` held, from a zero warm start."""
+        """``nstep`` (a multiple of ``N_SUBSTEPS``) substeps of every world of ``d`` with its ``ctrl``
+        held, from a zero warm start (carried over from substep to substep within)."""
         mjw, model = self._mjw, self._model
+        if nstep % N_SUBSTEPS:
+            raise ValueError(f"nstep={nstep}: a whole number of env steps ({N_SUBSTEPS} substeps) is replayed")
 
-        def run():
-            d.qacc_warmstart.zero_()
-            for _ in range(nstep):
+        def env_step():
+            for _ in range(N_SUBSTEPS):
                 mjw.step(model, d)
 
-        self._launch(f"step x{nstep}", d, run)
+        self._launch("env step", d, env_step, repeat=nstep // N_SUBSTEPS, before=d.qacc_warmstart.zero_)
 
     def _forward(self, d) -> None:
         """``mj_forward`` of every world of ``d`` (its sensors) from a zero warm start."""
-        mjw, model = self._mjw, self._model
-
-        def run():
-            d.qacc_warmstart.zero_()
-            mjw.forward(model, d)
-
-        self._launch("forward", d, run)
+        self._launch("forward", d, lambda: self._mjw.forward(self._model, d), before=d.qacc_warmstart.zero_, graph=False)
 
     def _reset_worlds(self, d, mask: torch.Tensor | None) -> None:
         """MuJoCo Warp's ``reset_data`` of the worlds ``mask`` [nworld] bool selects (all for ``None``)."""
