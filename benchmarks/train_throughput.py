@@ -4,6 +4,12 @@ Runs ``torchhand.training.train`` in-process (logging and progress bar off, no e
 beyond one) and reports frames/s over the training loop.
 
     python benchmarks/train_throughput.py [--ppo-frames 8192] [--sac-frames 6000] [--out benchmarks/results/train_throughput.json]
+
+``--backend warp`` runs the batched rows on the MuJoCo Warp backend instead (``env=warp_gpu`` with
+``--num-envs`` hands, the env and the learner on ``--device``; the collector.sync=false rows, which
+need worker processes of the native backend, are left out):
+
+    python benchmarks/train_throughput.py --backend warp --device cuda --num-envs 4096 --ppo-frames 1310720 --sac-frames 0 --no-gym
 """
 
 from __future__ import annotations
@@ -52,9 +58,14 @@ def main() -> None:
     parser.add_argument("--no-gym", action="store_true", help="skip the gym-backend rows (the slow ones)")
     parser.add_argument("--no-compile", action="store_true", help="skip the algo.compile=true rows")
     parser.add_argument("--no-async", action="store_true", help="skip the collector.sync=false rows (PPO, obs_norm off)")
+    parser.add_argument("--backend", choices=["native", "warp"], default="native", help="the batched rows' backend")
+    parser.add_argument("--device", default="cuda", help="--backend warp: where the env and the learner run (cuda or cpu)")
     parser.add_argument("--out", default="benchmarks/results/train_throughput.json")
     args = parser.parse_args()
     gym, native = ["env.backend=gym"], ["env.backend=native", f"env.num_envs={args.num_envs}"]
+    label = f"native x{args.num_envs}"
+    if args.backend == "warp":
+        native, label, args.no_async = ["env=warp_gpu", f"env.num_envs={args.num_envs}", f"device={args.device}"], f"warp x{args.num_envs} {args.device}", True
     # SAC's warm-up of random actions would inflate the rate: keep it to one batch.
     sac = ["algo.init_random_frames=1024"]
     # compile time is counted: it is paid inside the first update (perf/update_total_s)
@@ -66,7 +77,7 @@ def main() -> None:
         if not args.no_gym:
             rows.append({"backend": "gym", "compile": False, **measure(algo, frames, gym + extra)})
         for c in [[], *compiled]:
-            rows.append({"backend": f"native x{args.num_envs}", "compile": bool(c), **measure(algo, frames, native + extra + c)})
+            rows.append({"backend": label, "compile": bool(c), **measure(algo, frames, native + extra + c)})
     if not args.no_async:
         # collection overlapped with the update (collector.sync=false: a worker process keeps
         # stepping the hands while this one updates). It needs env.obs_norm=false, so its yardstick
@@ -74,9 +85,9 @@ def main() -> None:
         # the synchronous run's collect-only rate (in the overlapped run "collect s" is only the
         # time the learner waited for a batch). The learner takes one torch thread, so the worker's
         # rollout threads keep the cores while it updates.
-        base = {"backend": f"native x{args.num_envs}", "compile": False, "collector": "sync",
+        base = {"backend": label, "compile": False, "collector": "sync",
                 **measure("ppo", args.ppo_frames, native + ["env.obs_norm=false"])}
-        over = {"backend": f"native x{args.num_envs}", "compile": False, "collector": "async",
+        over = {"backend": label, "compile": False, "collector": "async",
                 **measure("ppo", args.ppo_frames, native + ["env.obs_norm=false", "collector.sync=false", "torch_threads=1"])}
         over["wait_s"] = over["collect_s"]
         over["collect_frames_per_s"] = base["collect_frames_per_s"]
@@ -94,7 +105,7 @@ def main() -> None:
         g = [r for r in rows if r["algo"] == algo and r["backend"] == "gym"]
         n = [r for r in rows if r["algo"] == algo and r["backend"] != "gym" and not r["compile"] and "collector" not in r]
         if g and n:
-            print(f"{algo}: native / gym = {n[0]['frames_per_s'] / g[0]['frames_per_s']:.2f}x")
+            print(f"{algo}: {n[0]['backend']} / gym = {n[0]['frames_per_s'] / g[0]['frames_per_s']:.2f}x")
     for r in rows:
         if "speedup_over_sync" in r:
             print(f"ppo, obs_norm off: collector.sync=false / sync = {r['speedup_over_sync']:.2f}x end to end")
