@@ -13,20 +13,26 @@ egg's ellipsoid, where MuJoCo C uses its native CCD) and a parallel Newton solve
 bit-identical, and the difference grows through contacts: one env step is 20 substeps, each a
 constraint solve whose contact forces are not unique (pyramidal cones, several contacts per
 finger pad), so a 1e-7 difference in a contact's position becomes ~1e-4 in a touch reading within
-a step. Measured here on 5 steps of a relative-control random walk from the same state (the
-largest error over 4 hands; the touch readings reach ~4):
+a step. Measured by this test (4 hands, randomized starts; the largest error over the hands; the
+touch readings reach ~4): after both backends' own settle of the same seed's starts, and after 5
+steps of a relative-control random walk from the same (native's settled) states:
 
-======== ======= =========== ========== ========= =========
-object   touch   object_pose object_vel joint_pos joint_vel
-======== ======= =========== ========== ========= =========
-cube     2.3e-3  4.1e-5      1.2e-2     4.0e-5    5.6e-3
-egg      7.5e-4  7.8e-6      2.8e-4     3.0e-6    5.5e-5
-pen      2.2e-4  1.4e-6      3.0e-5     3.0e-7    8.5e-6
-======== ======= =========== ========== ========= =========
+======== ============ ======= =========== ========== ========= =========
+object   when         touch   object_pose object_vel joint_pos joint_vel
+======== ============ ======= =========== ========== ========= =========
+cube     start        9.1e-5  6.7e-5      2.5e-4     1.0e-6    1.2e-5
+cube     5 steps      3.0e-4  2.7e-6      5.2e-4     1.3e-6    6.3e-5
+egg      start        2.7e-4  1.7e-5      6.4e-5     2.1e-6    4.5e-5
+egg      5 steps      4.6e-4  5.1e-6      8.0e-4     2.0e-6    2.0e-4
+pen      start        4.3e-5  8.9e-7      4.4e-5     3.0e-7    7.3e-6
+pen      5 steps      5.8e-5  2.4e-6      6.7e-5     3.0e-7    7.1e-6
+======== ============ ======= =========== ========== ========= =========
 
-The bounds are ~5-10x the largest of those; over a longer horizon the two drift apart as two
-float64 runs with a 1e-7 perturbation would (chaos through contacts), so parity is checked for a
-few steps, as a physics engine's port is. They are far below what a wrong backend gives: one
+Other action sequences go further: a walk from the unrandomized cube start reached 2.3e-3 (touch),
+4.1e-5 (pose), 1.2e-2 (object velocity), 4.0e-5 (joints) and 5.6e-3 (joint velocity) at its 5th
+step, where a contact came and went. The bounds are ~5-10x the largest of all those; over a longer
+horizon the two drift apart as two float64 runs with a 1e-7 perturbation would (chaos through
+contacts), so parity is checked for a few steps, as a physics engine's port is. They are far below what a wrong backend gives: one
 substep fewer per step, sensors read after the last substep, control targets off by 10 % of their
 range, touch addresses off by one, or the pool's starts taken in the wrong order each fail it
 (tried by planting each). One deviation stays below them: carrying MuJoCo Warp's warm start over
