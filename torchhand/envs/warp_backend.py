@@ -23,9 +23,12 @@ How it mirrors the native backend:
   worlds at once, so starts are settled in a second Warp batch of ``num_envs`` worlds, a whole
   batch at a time, and kept in a first-in-first-out pool: a partial reset of one hand takes the
   pool's next settled start (settling a new batch only when the pool is empty), and the other
-  hands' state is not touched. The first reset after ``set_seed`` draws exactly what the native
-  backend draws for the same seed (``num_envs`` starts in one call); later partial resets draw the
-  same distribution in another order. ``set_seed`` empties the pool.
+  hands' state is not touched (the second batch doubles MuJoCo Warp's per-world memory). A full
+  reset after ``set_seed`` draws exactly what the native backend draws for the same seed
+  (``num_envs`` starts in one call) when every start settles on the palm; later partial resets
+  draw the same distribution in another order. ``set_seed`` empties the pool.
+- **Graphs:** the 20 substeps of an env step are captured once per Warp batch as a Warp graph (a
+  CUDA graph on a GPU) and replayed: each step, and 10 times for the settle.
 - **Instability:** a hand whose state or sensors went non-finite, whose speed ran away, or whose
   world MuJoCo Warp flagged ``BADQACC`` is restarted from a fresh start and the step reports it
   (``sim_reset``, truncated), as on the native backend. Contact or constraint buffer overflows
@@ -181,7 +184,7 @@ class WarpHandEnv(EnvBase):
             self._pool_data = mjw.make_data(mjm, nworld=num_envs, nconmax=nconmax, njmax=njmax)
         self._views = {id(d): self._torch_views(d) for d in (self._data, self._pool_data)}
         self._graphs: dict = {}
-        t = self._tensors = self._views[id(self._data)]
+        self._tensors = self._views[id(self._data)]
         dev, f64 = self.device, torch.float64
         self._ctrl_center = torch.as_tensor(hand.ctrl_center, dtype=f64, device=dev)
         self._ctrl_half = torch.as_tensor(hand.ctrl_half_range, dtype=f64, device=dev)
