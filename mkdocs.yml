@@ -8,6 +8,7 @@ nav:
   - Home: index.md
   - Quickstart: quickstart.md
   - Concepts: concepts.md
+  - Architecture: architecture.md
   - Compose it yourself: compose.md
   - Tasks: tasks.md
   - Synergies: synergies.md
@@ -17,7 +18,19 @@ nav:
   - Forward model: forward_model.md
   - Representations: representations.md
   - Experiments: experiments.md
-  - Results: results.md
+  - Results:
+      - Summary: results.md
+      - "The campaign: experiment 2, every seed": results-campaign.md
+      - Tuning results: results-tuning.md
+      - "Experiment 1: PPO vs SAC": experiment-1-ppo-vs-sac.md
+      - "Experiment 2: the controller on the cube": experiment-2-controller.md
+      - "Experiment 3: the object curriculum": experiment-3-curriculum.md
+      - "Experiment 4: the forward model": experiment-4-forward-model.md
+      - "Experiment 5: the code vs the raw state": experiment-5-fm-vs-state.md
+      - "Experiment 6: synergies": experiment-6-synergies.md
+      - "Experiment 7: representations": experiment-7-representations.md
+      - "What went wrong: the rotate NaN": results-rotate-nan.md
+      - History: history.md
   - Scaling: scaling.md
   - API reference: api.md
 plugins:

@@ -114,7 +114,12 @@ def test_under_serial_env(name):
         env.close()
 
 
-@pytest.mark.parametrize("name", CASES)
+#: in the default run, the two with state across steps (rotate's goals, the integrated targets); the
+#: rest in -m slow: each ParallelEnv spawns two interpreters (~20 s of CPU)
+PARALLEL_DEFAULT = ("task:rotate", "DeltaActionClip")
+
+
+@pytest.mark.parametrize("name", [n if n in PARALLEL_DEFAULT else pytest.param(n, marks=pytest.mark.slow) for n in CASES])
 def test_under_parallel_env(name):
     env = ParallelEnv(2, functools.partial(appended, name), mp_start_method="spawn")
     try:

@@ -1,6 +1,6 @@
 """BoundedRatioPPOLoss: torchrl's ClipPPOLoss with the log importance ratio bounded before ``exp``.
 
-Why (docs/results.md, "What went wrong"): ClipPPOLoss forms the unclipped surrogate as
+Why (docs/results-rotate-nan.md): ClipPPOLoss forms the unclipped surrogate as
 ``exp(log pi_new(a) - log pi_old(a)) * advantage``. With a tanh-Gaussian policy whose actions sit
 at the squashing limit (TorchRL clamps them to 1 - 1e-6, where ``atanh`` is 7.25), a small move of
 the pre-tanh mean changes the log-probability of those actions by tens of nats per action entry;

@@ -2,7 +2,7 @@
 stop that ends a run which cannot recover.
 
 Why a guard and a stop: one update with a NaN gradient would make every weight NaN and the policy's
-actions NaN for the rest of the run (seen on rotate at ~570k frames, docs/results.md; the causes
+actions NaN for the rest of the run (seen on rotate at ~570k frames, docs/results-rotate-nan.md; the causes
 found so far are fixed at their source, ``BoundedRatioPPOLoss`` and ``StableVecNorm``). The guard
 skips such a step and leaves the weights as they were; a run whose updates are non-finite again and
 again (``max_skipped_updates`` in a row) is not going to recover, and going on would only burn CPU:

@@ -1,5 +1,5 @@
 # The tuned recipe's explore entry: the best trial of the explore/cube study (conf/tune/explore_cube.yaml:
-# 11 trials of 80k frames, 5 complete and 6 pruned; docs/tuning.md, docs/results.md "Tuning"). Its
+# 11 trials of 80k frames, 5 complete and 6 pruned; docs/tuning.md, docs/results-tuning.md). Its
 # trial 10 found 11.14 distinct orientations per episode at 80k frames over 64 episodes, where the
 # thesis's settings find 6.35 at 150k and 11.88 at the full 1.5M. The study also chose
 # synergy=full20, env.num_envs=16 and env.obs_norm=true: pass them with it (exp2_cube's explore_study).

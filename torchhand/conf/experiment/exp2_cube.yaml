@@ -25,7 +25,7 @@ plan:
     lift_tuned_drop: [task=lift, algo=ppo_tuned, synergy=full20, env.num_envs=64, env.obs_norm=false, task.options.weights.drop=-250.0]
     # the study's update rate (15 epochs of 256-frame minibatches per 2048 frames: 3x the thesis's
     # gradient steps per frame) on the thesis's 7 ad hoc synergies: the thesis's settings still rise
-    # at 700k frames and the full20 recipe levels off by 300k (docs/results.md, "Tuning"); does the
+    # at 700k frames and the full20 recipe levels off by 300k (docs/results-tuning.md); does the
     # speed come from the updates and the consistency from the action space?
     lift_tuned_adhoc: [task=lift, algo=ppo_tuned, env.num_envs=64, env.obs_norm=false]
     # the thesis's settings (entropy 0.1, lr decay, ad hoc synergies) with the same 3x update rate

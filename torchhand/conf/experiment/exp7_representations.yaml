@@ -9,10 +9,10 @@
 # The state in the trainable modes' encoder is the raw observation (the encoder reads the named
 # observations itself), so env.obs_norm normalizes only what the critic and latent+state read.
 # The thesis's budgets are 1.5M (explore) and 700k (lift) frames per run: 30 runs per seed; on the
-# project's 2-core machine budget=short (a tenth) is what fits (docs/results.md says which was run).
+# project's 2-core machine budget=short (a tenth) is what fits (docs/experiment-7-representations.md says which was run).
 # Lift uses a drop weight of -250 instead of eq. 3.5's -10: with all 20 actuators the tuned recipe
 # otherwise learns to throw the egg off at once, which eq. 3.5 pays better than holding it on the
-# palm (conf/experiment/lift_drop.yaml; docs/results.md, "Tuning"); the thesis-settings variant
+# palm (conf/experiment/lift_drop.yaml; docs/results-tuning.md); the thesis-settings variant
 # (exp7_representations_thesis) keeps -10, under which its policies do not drop the egg.
 plan:
   name: exp7_representations

@@ -1,7 +1,7 @@
 # @package _global_
 # Experiment 7 with the thesis's own controller settings (algo=ppo, ad hoc synergies, relative
 # control, obs normalization) instead of the tuned recipe: on the egg the tuned recipe learns lift
-# slowly (31 % of steps off the palm after 700k frames, docs/results.md), while the thesis's
+# slowly (31 % of steps off the palm after 700k frames, docs/results-tuning.md), while the thesis's
 # settings with fm=on pass 70 % within 100k training frames (the README's main command), so the
 # comparison of representations is run with both recipes.
 plan:
