@@ -8,7 +8,6 @@ from __future__ import annotations
 import functools
 import logging
 import os
-import signal
 import sys
 import time
 from pathlib import Path
@@ -16,11 +15,8 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
-from tqdm import tqdm
-from tqdm.contrib.logging import logging_redirect_tqdm
 
-from torchhand import keys
-from torchhand.data import TransitionWriter, transitions_from_batch
+from torchhand.data import TransitionWriter
 from torchhand.errors import CheckpointNotFound, UserError, named
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
@@ -37,9 +33,22 @@ from torchhand.training.checkpoint import (
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
 from torchhand.training.evaluate import evaluate_policy, format_table, write_eval
-from torchhand.training.health import action_saturation, is_finite_state
-from torchhand.training.interrupt import GracefulStop, Interrupted
+from torchhand.training.health import is_finite_state
+from torchhand.training.hooks import (
+    BatchStats,
+    DivergenceGuard,
+    IntermediateEval,
+    PeriodicCheckpoint,
+    ProgressBar,
+    ScalarLogger,
+    StopOnSignal,
+    Timings,
+    TransitionRecorder,
+)
+from torchhand.training.hooks.stats import batch_stats  # noqa: F401  (its old home: tests and users import it here)
+from torchhand.training.interrupt import GracefulStop
 from torchhand.training.logging import make_run_logger
+from torchhand.training.loop import run_loop
 from torchhand.training.policy import eval_env, evaluate_run, load_policy_into
 from torchhand.training.representation import make_representation
 from torchhand.training.schema import validate
@@ -110,24 +119,6 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Coll
     # corrects for that through the log-probabilities stored at collection (the importance ratio),
     # as IMPALA-style learners do; how stale depends on timing, so runs do not repeat bit for bit.
     return Collector(makers, policy, backend=cfg.collector.backend, num_collectors=workers, sync=sync, **common)
-
-
-def batch_stats(batch, task: str) -> dict[str, float]:
-    """Scalars of one collector batch: ``train/*`` and ``reward/<term>``."""
-    nxt = batch["next"]
-    stats = {"train/reward": nxt[keys.REWARD].mean().item()}
-    done = nxt[keys.DONE].squeeze(-1)
-    metric_key = TASKS[task].metric_key
-    if done.any():
-        stats["train/episode_reward"] = nxt[keys.EPISODE_REWARD][done].mean().item()
-        stats["train/episode_length"] = nxt[keys.STEP_COUNT][done].float().mean().item()
-    if TASKS[task].metric_reduction == "mean":  # a share of steps: every step of the batch counts
-        stats[f"train/{metric_key}"] = nxt[metric_key].float().mean().item()
-    elif done.any():
-        stats[f"train/{metric_key}"] = nxt[metric_key][done].float().mean().item()
-    for term in nxt[keys.REWARD_TERMS].keys():  # the task's terms and any RewardTerm of the user's
-        stats[f"reward/{term}"] = nxt[keys.reward_term(term)].mean().item()
-    return stats
 
 
 def _transition_writer(cfg, run, env) -> TransitionWriter:
@@ -251,91 +242,26 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if frames == 0:
         logger.text("config", OmegaConf.to_yaml(cfg))
     metric_key = TASKS[task].metric_key
-    last_ckpt = frames
-    last_good = str(run.last) if resume_from else None
-    eval_every = int(cfg.get("eval_every") or 0)
-    next_eval = (frames // eval_every + 1) * eval_every if eval_every else None
     stats: dict[str, float] = {}
     start_time = time.perf_counter()
-    collect_time = update_time = 0.0
-    writer = _transition_writer(cfg, run, env) if cfg.get("collect", False) else None
-    sim_resets = 0
+    timings = Timings()
     if frames < total:
         stop = GracefulStop().__enter__()  # from here a signal ends the run after a batch, with a checkpoint
         try:
             collector = make_collector(cfg, env, agent.policy, total - frames, frames)  # (it steps the env once)
+            hooks = _hooks(cfg, run, agent, env, logger, stop, timings, frames=frames, total=total,
+                           last_good=str(run.last) if resume_from else None, on_eval=on_eval)
         except BaseException:
             stop.__exit__()
-            raise
-        bar = tqdm(total=total, initial=frames, unit="frame", desc=f"{task}/{cfg.object.name} {cfg.algo.name}", disable=not cfg.progress)
-        # log lines written while the bar is drawn (torchrl's INFO at the first replay-buffer write,
-        # MuJoCo's warnings) go above the bar instead of through it
-        quiet_bar = logging_redirect_tqdm(loggers=[logging.getLogger("torchrl"), logging.getLogger()])
-        quiet_bar.__enter__()
-        try:
-            _torch_threads(cfg, collecting=True)
-            t0 = time.perf_counter()
-            for i, batch in enumerate(collector):
-                t1 = time.perf_counter()
-                _torch_threads(cfg, collecting=False)
-                frames += batch.numel()
-                bar.update(batch.numel())  # before a stop ends the loop: the bar shows what the stop message says
-                losses = agent.update(batch, progress=frames / total, frames=frames)
-                t2 = time.perf_counter()
-                collector.update_policy_weights_()
-                collect_time += t1 - t0
-                update_time += t2 - t1
-                stats.update(batch_stats(batch, task))
-                # health (training/health.py): what to look at when a run goes wrong
-                stats.update({f"train/{k.removeprefix('health/')}": losses.pop(k) for k in list(losses) if k.startswith("health/")})
-                stats["train/action_saturation"] = action_saturation(batch)
-                sim_resets += int(batch["next", keys.SIM_RESET].sum())
-                stats["perf/sim_resets"] = sim_resets  # hands restarted after an unstable step, this run
-                if writer is not None:
-                    writer.add(transitions_from_batch(batch, writer.layout, object=cfg.object.name, task_id=writer.task_id(task)))
-                fps = batch.numel() / max(t2 - t0, 1e-9)
-                evaluated = {}
-                if next_eval is not None and (frames >= next_eval or frames >= total):
-                    evaluated["eval/metric"] = _intermediate_eval(cfg, agent.policy, env)
-                    next_eval = (frames // eval_every + 1) * eval_every
-                    logger.scalars(evaluated, frames)  # at its own frame count, whatever log_every says
-                    if on_eval is not None:
-                        on_eval(frames, evaluated["eval/metric"])
-                if i % cfg.log_every == 0:
-                    logger.scalars(
-                        {**stats, **{f"loss/{k}": v for k, v in losses.items()}, "perf/fps": fps,
-                         "perf/collect_s": t1 - t0, "perf/update_s": t2 - t1},
-                        frames,
-                    )
-                if frames - last_ckpt >= cfg.checkpoint_every or frames >= total or stop.requested:
-                    last_good = _checkpoint(cfg, run, agent, env, frames) or last_good
-                    last_ckpt = frames
-                agent.guard.check(cfg.get("max_skipped_updates", 50), last_good)
-                if stop.requested and frames < total:
-                    name = signal.Signals(stop.signum).name
-                    report(f"\n{name}: stopped at {frames} of {total} frames, checkpoint {last_good}. Resume with:\n"
-                           f"  {resume_command(cfg, run)}", stderr=True)
-                    raise Interrupted(128 + stop.signum)
-                bar.set_postfix(
-                    fps=f"{fps:.0f}",
-                    reward=f"{stats.get('train/episode_reward', float('nan')):.2f}",
-                    **{metric_key: f"{stats.get(f'train/{metric_key}', float('nan')):.3g}"},
-                )
-                _torch_threads(cfg, collecting=True)
-                t0 = time.perf_counter()
-        except BaseException:  # a divergence, a pruned trial, Ctrl-C: the recorded data and logs are closed
-            if writer is not None:
-                writer.close()
             logger.close()
             raise
+        try:
+            frames = run_loop(collector, agent, hooks, frames=frames, total=total, stats=stats,
+                              stop_requested=lambda: stop.requested,
+                              on_phase=lambda phase: _torch_threads(cfg, collecting=phase == "collect"))
         finally:
             stop.__exit__()
-            quiet_bar.__exit__(None, None, None)
-            bar.close()
-            _torch_threads(cfg, collecting=False)
             collector.shutdown()
-    if writer is not None:
-        writer.close()
     elapsed = time.perf_counter() - start_time
 
     results = evaluate_run(cfg, agent.policy, env, episodes=cfg.eval_episodes)
@@ -343,6 +269,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         _eval_video(cfg, agent.policy, env, run, logger, frames)
     write_eval(run.eval_json, cfg.object.name, results, task=task, checkpoint=str(run.last), frames=frames,
                provenance=started_with)
+    collect_time, update_time = timings.collect_s, timings.update_s
     final = {"frames": frames, **stats, "perf/train_s": elapsed, "perf/collect_total_s": collect_time,
              "perf/update_total_s": update_time, "perf/frames_trained": frames - start_frames}
     for policy_name, res in results.items():
@@ -354,6 +281,28 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     logger.close()
     _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results)
     return final
+
+
+def _hooks(cfg, run, agent, env, logger, stop, timings, *, frames: int, total: int, last_good, on_eval) -> list:
+    """The run's hooks, in the loop's order (torchhand.training.hooks says why this order)."""
+    task = cfg.task.name
+    checkpoints = PeriodicCheckpoint(functools.partial(_checkpoint, cfg, run, agent, env), int(cfg.checkpoint_every),
+                                     frames=frames, last_good=last_good)
+    hooks = [timings, BatchStats(task)]
+    if cfg.get("collect", False):
+        hooks.append(TransitionRecorder(_transition_writer(cfg, run, env), object=cfg.object.name, task=task))
+    if int(cfg.get("eval_every") or 0):
+        hooks.append(IntermediateEval(functools.partial(_intermediate_eval, cfg, agent.policy, env), int(cfg.eval_every),
+                                      frames=frames, log_scalars=logger.scalars, on_eval=on_eval))
+    hooks += [
+        ScalarLogger(logger, int(cfg.log_every)),
+        checkpoints,
+        DivergenceGuard(agent.guard, cfg.get("max_skipped_updates", 50), checkpoints),
+        ProgressBar(total=total, initial=frames, desc=f"{task}/{cfg.object.name} {cfg.algo.name}",
+                    metric_key=TASKS[task].metric_key, enabled=bool(cfg.progress)),
+        StopOnSignal(stop, checkpoints, lambda text: report(f"{text} Resume with:\n  {resume_command(cfg, run)}", stderr=True)),
+    ]
+    return hooks
 
 
 def resume_command(cfg, run) -> str:
