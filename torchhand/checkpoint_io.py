@@ -11,7 +11,6 @@ config as YAML), ``modules`` and ``optimizers`` (state dicts) and ``rng`` (torch
 
 from __future__ import annotations
 
-import os
 import pickle
 import zipfile
 from importlib import resources
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import torch
 
+from torchhand.atomic import open_atomic
 from torchhand.errors import CheckpointNotFound, NotACheckpoint, UserError
 
 CHECKPOINT_VERSION = 1
@@ -41,12 +41,8 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
 def _save_atomic(path: str | Path, obj: dict) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
+    with open_atomic(path, "wb") as f:
         torch.save(obj, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
     return path
 
 

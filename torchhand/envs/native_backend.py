@@ -24,7 +24,6 @@ import numpy as np
 import torch
 from mujoco import rollout
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from torchhand import keys
@@ -38,6 +37,7 @@ from torchhand.envs.model import (
     hand_model,
 )
 from torchhand.envs.reset import ResetOptions, sample_starts
+from torchhand.envs.specs import set_hand_specs
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 MAX_RESET_TRIES = 100
@@ -127,22 +127,7 @@ class NativeHandEnv(EnvBase):
         self.rest_ctrl = np.tile(hand.ctrl_center, (num_envs, 1))
         self.rng = np.random.default_rng()
         self.sim_resets = 0  # hands restarted after an unstable step, since construction
-        self._make_specs()
-
-    # --- specs ----------------------------------------------------------------------------------
-    def _make_specs(self) -> None:
-        h, shape = self.hand, self.batch_size
-        self.observation_spec = Composite(
-            {k: Unbounded((*shape, w), dtype=torch.float32, device=self.device) for k, w in h.observation_widths.items()},
-            shape=shape, device=self.device,
-        )
-        self.action_spec = Bounded(-1.0, 1.0, shape=(*shape, h.nu), dtype=torch.float32, device=self.device)
-        self.reward_spec = Unbounded((*shape, 1), dtype=torch.float32, device=self.device)
-        self.observation_spec[keys.SIM_RESET] = Categorical(2, (*shape, 1), dtype=torch.bool, device=self.device)
-        self.done_spec = Composite(
-            {k: Categorical(2, (*shape, 1), dtype=torch.bool, device=self.device) for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)},
-            shape=shape, device=self.device,
-        )
+        set_hand_specs(self, self.hand)
 
     # --- observations ---------------------------------------------------------------------------
     def _touch(self, sensordata: np.ndarray) -> np.ndarray:

@@ -48,7 +48,6 @@ import mujoco
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from torchhand import keys
@@ -63,6 +62,7 @@ from torchhand.envs.model import (
 )
 from torchhand.envs.native_backend import MAX_RESET_TRIES
 from torchhand.envs.reset import ResetOptions, sample_starts
+from torchhand.envs.specs import set_hand_specs
 from torchhand.errors import UserError
 
 LOGGER = logging.getLogger("torchhand.warp")
@@ -209,7 +209,7 @@ class WarpHandEnv(EnvBase):
         self.sim_resets = 0  # hands restarted after an unstable step, since construction
         self.overflows = 0  # env steps in which some world overflowed its contact or row buffers
         self.compile_seconds: float | None = None  # the first physics call's time (kernel compile or cache load)
-        self._make_specs()
+        set_hand_specs(self, self.hand)
 
     def _torch_views(self, d) -> dict[str, torch.Tensor]:
         """Zero-copy torch views of the Warp arrays the env reads and writes."""
@@ -218,21 +218,6 @@ class WarpHandEnv(EnvBase):
         if self.hand.model.na:
             views["act"] = wp.to_torch(d.act)
         return views
-
-    # --- specs ----------------------------------------------------------------------------------
-    def _make_specs(self) -> None:
-        h, shape = self.hand, self.batch_size
-        self.observation_spec = Composite(
-            {k: Unbounded((*shape, w), dtype=torch.float32, device=self.device) for k, w in h.observation_widths.items()},
-            shape=shape, device=self.device,
-        )
-        self.action_spec = Bounded(-1.0, 1.0, shape=(*shape, h.nu), dtype=torch.float32, device=self.device)
-        self.reward_spec = Unbounded((*shape, 1), dtype=torch.float32, device=self.device)
-        self.observation_spec[keys.SIM_RESET] = Categorical(2, (*shape, 1), dtype=torch.bool, device=self.device)
-        self.done_spec = Composite(
-            {k: Categorical(2, (*shape, 1), dtype=torch.bool, device=self.device) for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)},
-            shape=shape, device=self.device,
-        )
 
     # --- observations ---------------------------------------------------------------------------
     def _to_action_units(self, angles: torch.Tensor) -> torch.Tensor:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torchhand.tasks import TASKS
+from torchhand.tasks import TASKS, TaskAttribute
 
 REWARD_TAGS = ("train/episode_reward", "train/reward")
 FM_TAGS = ("fm/train_loss", "fm/val_loss")
@@ -23,23 +23,7 @@ _SEED = re.compile(r"^seed\d+$")
 _PERIOD = re.compile(r"^p(\d+)_(\w+)$")
 OBJECT_COLOURS = {"cube": "#4c72b0", "egg": "#dd8452", "pen": "#55a868"}
 #: the thesis's trained controller on the cube, Table 4.4 (stabilize: Table 4.2, PPO), drawn as lines
-class _ThesisCube(Mapping):
-    """task -> the thesis's trained result on the cube (``Task.thesis_cube``), for the tasks that have one."""
-
-    def _known(self):
-        return {name: cls.thesis_cube for name, cls in TASKS.items() if cls.thesis_cube is not None}
-
-    def __getitem__(self, task):
-        return self._known()[task]
-
-    def __iter__(self):
-        return iter(self._known())
-
-    def __len__(self):
-        return len(self._known())
-
-
-THESIS_CUBE: Mapping[str, float] = _ThesisCube()
+THESIS_CUBE: Mapping[str, float] = TaskAttribute("thesis_cube")
 
 
 def _save(fig, path: Path) -> Path:

@@ -7,6 +7,8 @@ Examples:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from torchhand.envs.constants import check_choice
 from torchhand.envs.model import HandModel
 from torchhand.tasks.base import Task
@@ -19,6 +21,32 @@ from torchhand.tasks.terms import RewardTerm
 TASKS: dict[str, type[Task]] = {
     cls.name: cls for cls in (ExploreTask, RotateTask, LiftTask, StabilizeTask)
 }
+
+
+class TaskAttribute(Mapping):
+    """task name -> one class attribute of each registered task (``"metric_name"``, ...), read from
+    the registry at each lookup, so that a task registered later is in it; the tasks whose attribute
+    is ``None`` (no thesis result, say) are left out.
+
+    Examples:
+        >>> TaskAttribute("thesis_cube")["lift"]
+        0.64
+    """
+
+    def __init__(self, attribute: str):
+        self.attribute = attribute
+
+    def _values(self) -> dict:
+        return {name: value for name, cls in TASKS.items() if (value := getattr(cls, self.attribute)) is not None}
+
+    def __getitem__(self, task: str):
+        return self._values()[task]
+
+    def __iter__(self):
+        return iter(self._values())
+
+    def __len__(self) -> int:
+        return len(self._values())
 
 
 def register_task(cls: type[Task]) -> type[Task]:
@@ -55,4 +83,4 @@ def make_task(name: str, hand: HandModel, **options) -> Task:
     return TASKS[name](hand, **options)
 
 
-__all__ = ["TASKS", "ExploreTask", "LiftTask", "RewardTerm", "RotateTask", "StabilizeTask", "Task", "make_task", "register_task"]
+__all__ = ["TASKS", "ExploreTask", "LiftTask", "RewardTerm", "RotateTask", "StabilizeTask", "Task", "TaskAttribute", "make_task", "register_task"]

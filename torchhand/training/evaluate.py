@@ -14,25 +14,10 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from torchhand import keys
 from torchhand.atomic import write_json_atomic
 from torchhand.provenance import provenance
-from torchhand.tasks import TASKS
-
-
-class _MetricNames(Mapping):
-    """What each registered task's key metric means per episode (``Task.metric_name``), read from
-    the registry at each lookup, so that a task registered later is in it."""
-
-    def __getitem__(self, task: str) -> str:
-        return TASKS[task].metric_name
-
-    def __iter__(self):
-        return iter(TASKS)
-
-    def __len__(self) -> int:
-        return len(TASKS)
-
+from torchhand.tasks import TASKS, TaskAttribute
 
 #: task name -> what its key metric means per episode
-METRIC_NAMES: Mapping[str, str] = _MetricNames()
+METRIC_NAMES: Mapping[str, str] = TaskAttribute("metric_name")
 
 
 def episode_metric(task: str, episode) -> float:
