@@ -16,6 +16,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # slower (41 s against 13 s, measured here with the cores busy). The subprocesses inherit it.
 os.environ.setdefault("TORCHHAND_TORCH_THREADS", "1")
 
+# torchhand.conf stores the recipe_<task> entries that composing conf/train.yaml needs, as the
+# recipes do through torchhand.cli: a test file composing on its own failed without it
+import torchhand.conf  # noqa: F401
 from torchhand.envs.constants import OBJECTS, TOUCH_MODES
 from torchhand.synergies import SYNERGIES
 from torchhand.tasks import TASKS

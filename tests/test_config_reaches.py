@@ -108,6 +108,9 @@ REACHES: dict[str, Reach | NotEnv] = {
     "env.backend": Reach("gym", lambda env: "native" if hasattr(env.base_env, "num_envs") else "gym"),
     "env.num_envs": Reach(3, lambda env: env.batch_size.numel()),
     "env.num_threads": Reach(lambda default, _: default + 1, lambda env: env.base_env.num_threads),
+    "env.prev_action": Reach(True, lambda env: keys.APPLIED_ACTION in _one(env, StateConcat).in_keys),
+    "env.joint_history": Reach(3, lambda env: env.observation_spec[keys.JOINT_POS_HISTORY].shape[-1] // 24
+                               if keys.JOINT_POS_HISTORY in _one(env, StateConcat).in_keys else 1),
     "env.obs_norm": Reach(lambda default, _: not default, lambda env: obs_norm_of(env) is not None),
     "task.name": Reach(lambda default, _: "rotate" if default != "rotate" else "lift", lambda env: _task(env).name, group=True),
     "task.total_frames": NotEnv("the training's frame budget (train.py, fit_budget)"),
@@ -125,10 +128,13 @@ REACHES: dict[str, Reach | NotEnv] = {
     "task.options.spin_direction": Reach(-1, lambda env: _task(env).spin_direction),
     "task.options.tolerance": Reach(0.2, lambda env: _task(env).tolerance),
     "task.options.min_turn": Reach(0.7, lambda env: _task(env).min_turn),
+    "task.options.max_turn": Reach(1.5, lambda env: _task(env).max_turn),
     "task.options.key_spacing": Reach(0.4, lambda env: _task(env).key_spacing),
     "task.options.shake_std": Reach(0.2, lambda env: _task(env).shake_std),
     # the training env's only (env_from_cfg(training=True)); test_rotate_terms checks evaluation never sees it
     "task.train_options.goal_timeout": Reach(150, lambda env: _task(env).goal_timeout),
+    "task.train_options.schedule": NotEnv("the training loop's TaskSchedule hook ramps the training env's task "
+                                          "(test_rotate_curriculum trains with one)"),
     "synergy.name": Reach("full18", lambda env: _one(env, SynergyProjection).synergy.name, group=True),
     "synergy.num_synergies": Reach(3, lambda env: _one(env, SynergyProjection).num_synergies, context=("synergy=human",)),
     "object.name": Reach("egg", lambda env: env.hand.object, group=True),

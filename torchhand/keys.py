@@ -40,6 +40,7 @@ TOUCH_PREV = "touch_prev"  # touch one step back (StateConcat)
 CTRL_TARGET = "ctrl_target"  # the targets DeltaActionClip integrates (its inner action units)
 SYNERGY_POS = "synergy_pos"  # actuator positions expressed in synergy coordinates (SynergyProjection)
 APPLIED_ACTION = "applied_action"  # [20] the absolute targets the base env received this step (AppliedAction)
+JOINT_POS_HISTORY = "joint_pos_history"  # [24 k] joint angles of the last k steps, oldest first, now last (make_env joint_history)
 
 # The forward model (torchhand.models.forward_model).
 LATENT = "latent"  # [d] the encoder's tanh bottleneck: what the policy sees with fm=on

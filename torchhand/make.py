@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import torch
-from torchrl.envs import RewardSum, Transform
+from torchrl.envs import CatFrames, RewardSum, Transform
 
 from torchhand import keys
 from torchhand.envs.base import HandEnv, make_base_env
@@ -53,9 +53,18 @@ GOAL_OBS = {"absolute": (keys.GOAL_QUAT,), "relative": (keys.GOAL_REL_QUAT, keys
             "both": (keys.GOAL_QUAT, keys.GOAL_REL_QUAT, keys.GOAL_ERROR)}
 
 
-def state_layout(task: str, goal_in_state: bool | None = None, goal_obs: str = "absolute") -> tuple[str, ...]:
+def state_layout(
+    task: str, goal_in_state: bool | None = None, goal_obs: str = "absolute", *, prev_action: bool = False,
+    joint_history: int = 1,
+) -> tuple[str, ...]:
     """The ``state`` layout ``make_env`` uses: eq. (3.3), plus the goal for a task that has one
     (``Task.has_goal``: rotate, Table 4.3) as ``goal_obs`` says (:data:`GOAL_OBS`).
+
+    ``joint_history > 1`` puts the joint angles of the last ``joint_history`` steps
+    (``joint_pos_history``) where eq. (3.3) has the current ones; ``prev_action`` adds the 20 targets
+    the physics received on the last step (``applied_action``) after the joint velocities: with
+    relative control they are the target the policy's next step moves from, which the state
+    otherwise lacks.
 
     Examples:
         >>> state_layout("rotate")[-1]
@@ -64,15 +73,24 @@ def state_layout(task: str, goal_in_state: bool | None = None, goal_obs: str = "
         6
         >>> state_layout("rotate", goal_obs="relative")[-2:]
         ('goal_rel_quat', 'goal_error')
+        >>> state_layout("lift", prev_action=True, joint_history=3)[-3:]
+        ('joint_pos_history', 'joint_vel', 'applied_action')
     """
     check_choice("goal_obs", goal_obs, GOAL_OBS)
     check_choice("task", task, TASKS)
+    if isinstance(joint_history, bool) or not isinstance(joint_history, int) or joint_history < 1:
+        raise UserError(f"joint_history={joint_history!r}: the number of steps of joint angles in the state, >= 1 (1: now only, eq. 3.3)")
+    if not isinstance(prev_action, bool):
+        raise UserError(f"prev_action={prev_action!r}: true (the last step's targets in the state) or false")
     if goal_in_state is None:
         goal_in_state = TASKS[task].has_goal
     if goal_in_state and not TASKS[task].has_goal:
         with_goal = ", ".join(repr(name) for name, cls in TASKS.items() if cls.has_goal)
         raise UserError(f"goal_in_state=True: the {task!r} task has no goal; these do: {with_goal}")
-    return (*DEFAULT_LAYOUT, *GOAL_OBS[goal_obs]) if goal_in_state else DEFAULT_LAYOUT
+    layout = tuple(keys.JOINT_POS_HISTORY if k == keys.JOINT_POS and joint_history > 1 else k for k in DEFAULT_LAYOUT)
+    if prev_action:
+        layout += (keys.APPLIED_ACTION,)
+    return (*layout, *GOAL_OBS[goal_obs]) if goal_in_state else layout
 
 
 def make_env(
@@ -87,6 +105,8 @@ def make_env(
     seed: int | None = None,
     goal_in_state: bool | None = None,
     goal_obs: str = "absolute",
+    prev_action: bool = False,
+    joint_history: int = 1,
     fm: str | Path | torch.nn.Module | None = None,
     extra_rewards: Sequence[Transform] = (),
     **task_options,
@@ -120,6 +140,10 @@ def make_env(
         goal_obs: how the goal enters ``state``: ``"absolute"`` (``goal_quat``, the thesis),
             ``"relative"`` (``goal_rel_quat`` and ``goal_error`` from
             :class:`~torchhand.transforms.GoalRelative`: the rotation still to do) or ``"both"``.
+        prev_action: add the targets the physics received on the last step (``applied_action``)
+            to ``state`` (the previous action, which relative control moves from).
+        joint_history: steps of joint angles in ``state`` (``joint_pos_history``, TorchRL's
+            ``CatFrames``, padded at reset with the reset's own angles); 1: the current ones (eq. 3.3).
         fm: a forward model whose code the policy can see as ``latent``: ``"default"`` (shipped
             with torchhand), a ``recipes.train_fm`` checkpoint path, or a module; ``None``: none.
         extra_rewards: reward terms of your own (:class:`~torchhand.tasks.RewardTerm`), appended
@@ -155,9 +179,12 @@ def make_env(
         if not isinstance(term, Transform):
             raise TypeError(f"extra_rewards: {term!r} is not a transform; build it with torchhand.tasks.RewardTerm(name, fn, weight)")
         env.append_transform(term)
-    layout = state_layout(task, goal_in_state, goal_obs)
+    layout = state_layout(task, goal_in_state, goal_obs, prev_action=prev_action, joint_history=joint_history)
     if keys.GOAL_REL_QUAT in layout:
         env.append_transform(GoalRelative(task_transform.axis))
+    if joint_history > 1:
+        env.append_transform(CatFrames(N=joint_history, dim=-1, in_keys=[keys.JOINT_POS], out_keys=[keys.JOINT_POS_HISTORY],
+                                       padding="same"))
     env.append_transform(StateConcat(layout))
     if fm is not None:
         encoding = ForwardModelEncoding(fm, append_keys=[k for k in layout if k in GOAL_OBS["both"]])

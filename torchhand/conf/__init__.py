@@ -39,7 +39,8 @@ def task_config(cls) -> dict:
             if p.kind is p.KEYWORD_ONLY and name not in ("seed", "weights") and isinstance(p.default, _SIMPLE):
                 options[name] = p.default
     options["weights"] = dict(cls.default_weights)
-    return {"name": cls.name, "total_frames": int(cls.total_frames), "options": options}
+    # the training-only settings: a schedule (torchhand.training.hooks.TaskSchedule), none
+    return {"name": cls.name, "total_frames": int(cls.total_frames), "options": options, "train_options": {"schedule": None}}
 
 
 def register_task_configs() -> list[str]:

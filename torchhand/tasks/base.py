@@ -55,6 +55,9 @@ class Task(Transform):
     thesis_cube: ClassVar[float | None] = None
     #: frames a training run takes by default (Table 4.3's per-task budget for the thesis's tasks)
     total_frames: ClassVar[int] = 100_000
+    #: attributes a training schedule may change while the task runs (:meth:`set_scheduled`),
+    #: besides every ``weights.<term>``: rotate's goal range and tolerance (a goal curriculum)
+    schedulable: ClassVar[tuple[str, ...]] = ()
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -80,6 +83,38 @@ class Task(Transform):
         self.drop_threshold = hand.drop_threshold if drop_threshold is None else float(drop_threshold)
         if self.drop_threshold <= 0:
             raise ValueError(f"drop_threshold={drop_threshold} must be > 0 (metres below the resting height)")
+
+    def schedule_names(self) -> list[str]:
+        """What :meth:`set_scheduled` takes: ``weights.<term>`` for every term, then :attr:`schedulable`."""
+        return [f"weights.{term}" for term in self.default_weights] + list(self.schedulable)
+
+    def set_scheduled(self, name: str, value: float) -> None:
+        """Set a weight (``"weights.tilt"``) or a :attr:`schedulable` attribute while the task runs:
+        a penalty ramped in from 0, a goal range widened (``torchhand.training.hooks.TaskSchedule``
+        calls this between batches; the next step uses the value).
+
+        Examples:
+            >>> from torchhand.envs import hand_model
+            >>> from torchhand.tasks import RotateTask
+            >>> task = RotateTask(hand_model("cube"))
+            >>> task.set_scheduled("weights.tilt", -0.05); task.weights["tilt"]
+            -0.05
+            >>> task.set_scheduled("max_turn", 1.0); task.max_turn
+            1.0
+            >>> "weights.pose" in task.schedule_names()
+            True
+        """
+        value = float(value)
+        if name.startswith("weights.") and name[len("weights."):] in self.default_weights:
+            self.weights[name[len("weights."):]] = value
+        elif name in self.schedulable:
+            self._set_scheduled(name, value)
+        else:
+            raise ValueError(f"{type(self).__name__}: {name!r} cannot be scheduled; these can: {', '.join(self.schedule_names())}")
+
+    def _set_scheduled(self, name: str, value: float) -> None:
+        """Check and set a :attr:`schedulable` attribute (subclasses check their own ranges)."""
+        setattr(self, name, value)
 
     # --- what subclasses provide -------------------------------------------------------------
     def _terms(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase, dropped: torch.Tensor) -> dict:

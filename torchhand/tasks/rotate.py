@@ -45,7 +45,14 @@ class RotateTask(Task):
       rad/s, with no goal: a one-way spinner reaches every goal in turn;
     - ``tilt``: the rotation off ``axis`` (the swing of the step's rotation), rad/s, >= 0: a
       penalty with a negative weight;
-    - ``action_rate``: the squared change of the 20 actuator targets over the step: a penalty.
+    - ``action_rate``: the squared change of the 20 actuator targets over the step: a penalty;
+    - ``pose``: the squared distance (rad^2, summed over the 24 joints) of the hand's joint angles
+      from those it started the episode with: a penalty (HORA's, which makes the hand break and
+      re-make contacts rather than drift into a cramped grasp).
+
+    ``max_turn`` (pi, the thesis, by default) bounds the goal's turn: a goal curriculum starts it
+    small and widens it to pi while training (``task.train_options.schedule``, docs/tasks.md).
+    ``max_turn``, ``tolerance`` and every weight are :attr:`schedulable`.
 
     ``goal_timeout`` (not in the thesis; ``None``, off, by default) ends an episode as *truncated*
     (not terminated: the value bootstraps, nothing was failed) when ``goal_timeout`` steps pass
@@ -55,7 +62,7 @@ class RotateTask(Task):
     only (``task.train_options``); evaluation keeps the thesis's 1000-step episodes.
 
     Terms: ``key_orientation`` (count), ``goal`` (0/1), ``drop``, ``progress`` (rad), ``turn_rate``,
-    ``spin``, ``tilt`` (rad/s), ``action_rate``. Metric: :data:`~torchhand.keys.N_GOALS`.
+    ``spin``, ``tilt`` (rad/s), ``action_rate``, ``pose`` (rad^2). Metric: :data:`~torchhand.keys.N_GOALS`.
 
     Examples:
         >>> from torchhand.envs import hand_model
@@ -72,7 +79,8 @@ class RotateTask(Task):
     thesis_cube = 0.23
     total_frames = 800_000  # Table 4.3
     default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0, "progress": 0.0,
-                       "turn_rate": 0.0, "spin": 0.0, "tilt": 0.0, "action_rate": 0.0}
+                       "turn_rate": 0.0, "spin": 0.0, "tilt": 0.0, "action_rate": 0.0, "pose": 0.0}
+    schedulable = ("max_turn", "tolerance")
     env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000}
 
     def __init__(
@@ -81,6 +89,7 @@ class RotateTask(Task):
         *,
         axis: str = "z",
         min_turn: float = math.pi / 6,
+        max_turn: float = math.pi,
         key_spacing: float = math.pi / 6,
         tolerance: float = math.pi / 12,
         max_rate: float = 1.0,
@@ -92,12 +101,9 @@ class RotateTask(Task):
         super().__init__(hand, **kwargs)
         if axis not in AXES:
             raise ValueError(f"unknown rotation axis {axis!r}; choose one of: {', '.join(map(repr, AXES))}")
-        if not 0 < min_turn <= math.pi:
-            raise ValueError(f"min_turn={min_turn} rad must be in (0, pi]")
         if not 0 < key_spacing <= math.pi:
             raise ValueError(f"key_spacing={key_spacing} rad must be in (0, pi]")
-        if not 0 < tolerance < min_turn:
-            raise ValueError(f"tolerance={tolerance} rad must be in (0, min_turn): a new goal must not be reached at once")
+        _check_goal_range(min_turn, max_turn, tolerance)
         if not max_rate > 0:
             raise ValueError(f"max_rate={max_rate} rad/s must be > 0")
         if spin_direction not in (1, -1):
@@ -106,6 +112,7 @@ class RotateTask(Task):
             raise ValueError(f"goal_timeout={goal_timeout!r}: a positive number of steps per goal, or None (no timeout, the thesis)")
         self.goal_timeout = goal_timeout
         self.axis, self.min_turn, self.key_spacing, self.tolerance = axis, float(min_turn), float(key_spacing), float(tolerance)
+        self.max_turn = float(max_turn)
         self.max_rate, self.spin_direction = float(max_rate), int(spin_direction)
         self.dt = N_SUBSTEPS * float(hand.model.opt.timestep)  # one control step (s)
         self.n_keys = math.ceil(math.pi / key_spacing - 1e-9) - 1
@@ -122,7 +129,7 @@ class RotateTask(Task):
         batch = quat.shape[:-1]
         u = torch.rand((*batch, 2), generator=self.generator).to(quat.device)  # drawn on the CPU: the same goals on any device
         sign = torch.where(u[..., 1:] < 0.5, -1.0, 1.0)
-        turn = sign * (self.min_turn + (math.pi - self.min_turn) * u[..., :1])  # [..., 1]
+        turn = sign * (self.min_turn + (self.max_turn - self.min_turn) * u[..., :1])  # [..., 1]
         goal = quat_mul(quat_from_axis_angle(self.axis, turn[..., 0]), quat)
         steps = torch.arange(1, self.n_keys + 1, dtype=quat.dtype, device=quat.device) * self.key_spacing
         key_angles = sign * steps  # [..., K]
@@ -138,6 +145,8 @@ class RotateTask(Task):
         pending = self.state.ensure("pending", (*batch, self.n_keys), torch.bool, False, device=quat.device)
         count = self.state.ensure("count", (*batch, 1), torch.int64, 0, device=quat.device)
         since = self.state.ensure("since", (*batch, 1), torch.int64, 0, device=quat.device)
+        joints = tensordict_reset.get(keys.JOINT_POS)
+        start = self.state.ensure("start_joints", joints.shape, joints.dtype, 0, device=quat.device)
         new_goal, new_keys, valid = self._new_goals(quat)
         m = mask.unsqueeze(-1)
         self.state["goal"] = torch.where(m, new_goal, goal)
@@ -145,6 +154,7 @@ class RotateTask(Task):
         self.state["pending"] = torch.where(m, valid, pending)
         self.state["count"] = torch.where(m, torch.zeros_like(count), count)
         self.state["since"] = torch.where(m, torch.zeros_like(since), since)
+        self.state["start_joints"] = torch.where(m, joints, start)
         tensordict_reset.set(keys.GOAL_QUAT, self.state["goal"].clone())
 
     def _rates(self, before: torch.Tensor, after: torch.Tensor, goal: torch.Tensor, moved: torch.Tensor) -> dict:
@@ -175,6 +185,7 @@ class RotateTask(Task):
         previous = tensordict.get(keys.APPLIED_ACTION, None)
         action_rate = (torch.zeros_like(to_goal) if previous is None or previous.shape != applied.shape
                        else (applied - previous).pow(2).sum(-1, keepdim=True))
+        pose = (next_tensordict.get(keys.JOINT_POS) - self.state["start_joints"]).pow(2).sum(-1, keepdim=True)
         at_goal = (to_goal < self.tolerance) & alive
         new_goal, new_keys, valid = self._new_goals(quat)
         self.state["goal"] = torch.where(at_goal, new_goal, self.state["goal"])
@@ -191,6 +202,7 @@ class RotateTask(Task):
             "progress": progress,
             **rates,
             "action_rate": action_rate,
+            "pose": pose,
         }
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
@@ -204,8 +216,22 @@ class RotateTask(Task):
     def _metric(self):
         return self.state.tensors.get("count")
 
+    def _set_scheduled(self, name: str, value: float) -> None:
+        _check_goal_range(self.min_turn, value if name == "max_turn" else self.max_turn,
+                          value if name == "tolerance" else self.tolerance, prefix=f"schedule: {name}={value}: ")
+        setattr(self, name, value)
+
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         observation_spec = super().transform_observation_spec(observation_spec)
         shape = observation_spec.shape
         observation_spec[keys.GOAL_QUAT] = Unbounded(shape=(*shape, 4), device=observation_spec.device)
         return observation_spec
+
+
+def _check_goal_range(min_turn: float, max_turn: float, tolerance: float, prefix: str = "") -> None:
+    if not 0 < min_turn <= math.pi:
+        raise ValueError(f"{prefix}min_turn={min_turn} rad must be in (0, pi]")
+    if not min_turn <= max_turn <= math.pi + 1e-9:
+        raise ValueError(f"{prefix}max_turn={max_turn} rad must be in [min_turn, pi] = [{min_turn:.4g}, {math.pi:.4g}]")
+    if not 0 < tolerance < min_turn:
+        raise ValueError(f"{prefix}tolerance={tolerance} rad must be in (0, min_turn): a new goal must not be reached at once")

@@ -59,7 +59,8 @@ def env_from_cfg(
     options = OmegaConf.to_container(cfg.task.options, resolve=True)
     train_options = cfg.task.get("train_options", None)
     if training and train_options:
-        options.update(OmegaConf.to_container(train_options, resolve=True))
+        # the schedule is not an env option: the training loop's TaskSchedule hook applies it
+        options.update({k: v for k, v in OmegaConf.to_container(train_options, resolve=True).items() if k != "schedule"})
     if not batched or cfg.env.backend == "gym":
         num_envs = None
     elif num_envs is None:
@@ -74,6 +75,8 @@ def env_from_cfg(
         max_delta=cfg.env.max_delta,
         backend=cfg.env.backend,
         touch=cfg.env.touch,
+        prev_action=bool(cfg.env.get("prev_action", False)),
+        joint_history=int(cfg.env.get("joint_history", 1)),
         num_envs=num_envs,
         num_threads=cfg.env.get("num_threads", None),
         device=cfg.env.get("device", "cpu"),  # the warp backend's physics device (conf/env/warp_gpu.yaml)

@@ -42,8 +42,10 @@ from torchhand.training.hooks import (
     ProgressBar,
     ScalarLogger,
     StopOnSignal,
+    TaskSchedule,
     Timings,
     TransitionRecorder,
+    parse_schedule,
 )
 from torchhand.training.hooks.stats import batch_stats  # noqa: F401  (its old home: tests and users import it here)
 from torchhand.training.interrupt import GracefulStop
@@ -248,9 +250,10 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if frames < total:
         stop = GracefulStop().__enter__()  # from here a signal ends the run after a batch, with a checkpoint
         try:
+            schedule = _schedule(cfg, env, frames)
             collector = make_collector(cfg, env, agent.policy, total - frames, frames)  # (it steps the env once)
             hooks = _hooks(cfg, run, agent, env, logger, stop, timings, frames=frames, total=total,
-                           last_good=str(run.last) if resume_from else None, on_eval=on_eval)
+                           last_good=str(run.last) if resume_from else None, on_eval=on_eval, schedule=schedule)
         except BaseException:
             stop.__exit__()
             logger.close()
@@ -283,12 +286,28 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     return final
 
 
-def _hooks(cfg, run, agent, env, logger, stop, timings, *, frames: int, total: int, last_good, on_eval) -> list:
+def _schedule(cfg, env, frames: int) -> TaskSchedule | None:
+    """``task.train_options.schedule`` as a hook, its values already set for ``frames`` (before the
+    collector's first reset draws a goal), or ``None`` without a schedule."""
+    ramps = parse_schedule((cfg.task.get("train_options") or {}).get("schedule"))
+    if not ramps:
+        return None
+    if int(cfg.collector.num_workers) > 1 or not bool(cfg.collector.get("sync", True)):
+        raise UserError("task.train_options.schedule changes the task of the env in this process; collector "
+                        "worker processes hold their own: set collector.num_workers=1 and collector.sync=true "
+                        "(or drop the schedule)")
+    return TaskSchedule(env, ramps, frames=frames)
+
+
+def _hooks(cfg, run, agent, env, logger, stop, timings, *, frames: int, total: int, last_good, on_eval,
+           schedule: TaskSchedule | None = None) -> list:
     """The run's hooks, in the loop's order (torchhand.training.hooks says why this order)."""
     task = cfg.task.name
     checkpoints = PeriodicCheckpoint(functools.partial(_checkpoint, cfg, run, agent, env), int(cfg.checkpoint_every),
                                      frames=frames, last_good=last_good)
     hooks = [timings, BatchStats(task)]
+    if schedule is not None:
+        hooks.insert(0, schedule)
     if cfg.get("collect", False):
         hooks.append(TransitionRecorder(_transition_writer(cfg, run, env), object=cfg.object.name, task=task))
     if int(cfg.get("eval_every") or 0):

@@ -1,6 +1,8 @@
 control: delta                     # delta (thesis) or absolute
 max_delta: 0.1
 touch: continuous                  # continuous, boolean or log
+prev_action: false                 # the last step's 20 targets in the state (applied_action)
+joint_history: 1                   # steps of joint angles in the state (1: now, eq. 3.3; 3: HORA's)
 backend: native                    # native (batched MuJoCo rollout) or gym (gymnasium-robotics)
 num_envs: 32                       # hands stepped together by the native backend (gym: 1)
 num_threads: null                  # rollout threads; null = one per core

@@ -2,8 +2,8 @@
 
 The loop (:func:`torchhand.training.loop.run_loop`) calls each hook's ``after_update(step)`` in
 order after every update, and ``close(error)`` once at the end (``error`` is the exception that
-ended the loop, or ``None``). The order matters and is the loop's contract: the batch's scalars
-first, then what reads them (recording, evaluation, logging), then the checkpoint, the divergence
+ended the loop, or ``None``). The order matters and is the loop's contract: the task's schedule
+first (the next batch trains on its values), the batch's scalars next, then what reads them (recording, evaluation, logging), then the checkpoint, the divergence
 guard, the progress bar, and last the signal stop, so that a stopped run has its checkpoint.
 """
 
@@ -14,8 +14,9 @@ from torchhand.training.hooks.health import DivergenceGuard
 from torchhand.training.hooks.progress import ProgressBar
 from torchhand.training.hooks.recording import TransitionRecorder
 from torchhand.training.hooks.scalars import ScalarLogger
+from torchhand.training.hooks.schedule import Ramp, TaskSchedule, parse_schedule
 from torchhand.training.hooks.signals import StopOnSignal
 from torchhand.training.hooks.stats import BatchStats, Timings
 
-__all__ = ["BatchStats", "DivergenceGuard", "Hook", "IntermediateEval", "PeriodicCheckpoint", "ProgressBar",
-           "ScalarLogger", "Step", "StopOnSignal", "Timings", "TransitionRecorder"]
+__all__ = ["BatchStats", "DivergenceGuard", "Hook", "IntermediateEval", "PeriodicCheckpoint", "ProgressBar", "Ramp",
+           "ScalarLogger", "Step", "StopOnSignal", "TaskSchedule", "Timings", "TransitionRecorder", "parse_schedule"]
