@@ -11,6 +11,7 @@ nav:
   - Architecture: architecture.md
   - Compose it yourself: compose.md
   - Tasks: tasks.md
+  - Algorithms: algorithms.md
   - Synergies: synergies.md
   - Configs and sweeps: configs.md
   - Tuning: tuning.md

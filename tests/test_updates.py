@@ -15,6 +15,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from torchhand import make_env
+from torchhand.models import CappedBatchRenorm1d
 from torchhand.training.agents import make_agent
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -129,20 +130,42 @@ def test_ppo_update_takes_epochs_times_minibatches_optimizer_steps(minibatch, ep
         assert counts == {steps}, f"{name}: Adam stepped its parameters {counts} times, the schedule says {steps}"
 
 
-SAC_SGD = ["algo=sac", "algo.compile=false", "algo.optimizer._target_=torch.optim.SGD", "algo.optimizer.lr=0.05",
-           "algo.init_random_frames=0", "algo.batch_size=16", "algo.buffer_size=64", "algo.utd_ratio=0.125"]
+SAC_SGD = ["algo.compile=false", "algo.optimizer._target_=torch.optim.SGD", "algo.optimizer.lr=0.05",
+           "~algo.optimizer.foreach", "algo.init_random_frames=0", "algo.batch_size=16", "algo.buffer_size=64",
+           "algo.utd_ratio=0.125"]
+#: float32 rounding of a step that is 0 in exact arithmetic (lr 0.05 times a gradient of ~1e-6)
+NOISE = 2e-7
+#: what each off-policy algo's config needs besides SAC_SGD (CrossQ's Adam betas are not SGD's)
+OFF_POLICY = {"sac": [], "tqc": [], "crossq": ["~algo.optimizer.betas"]}
 
 
+def _normalized_away(agent) -> set[str]:
+    """The Q network's biases whose gradient is 0 in exact arithmetic: each reaches a batch
+    renormalization (directly, or through a linear layer) as a constant shift per feature, which
+    the normalization's batch mean takes away."""
+    layers, found = list(agent.qvalue.module), set()
+    norm, linear = CappedBatchRenorm1d, torch.nn.Linear
+    for i, layer in enumerate(layers[:-1]):
+        rest = layers[i + 1:i + 3]
+        if (isinstance(layer, linear) and isinstance(rest[0], norm)) or (
+                isinstance(layer, norm) and len(rest) == 2 and isinstance(rest[0], linear) and isinstance(rest[1], norm)):
+            found.add(f"qvalue_network_params.module.{i}.bias")
+    return found
+
+
+@pytest.mark.parametrize("algo", sorted(OFF_POLICY))
 @pytest.mark.parametrize("max_grad_norm", [None, 0.01])
-def test_sac_update_is_the_hand_written_sgd_steps(max_grad_norm):
-    """Each of SAC's gradient steps (32 frames x utd 0.125: 4) is one SGD step of the actor, the
-    twin Q networks and log(alpha) together, from a fresh gradient of SACLoss's summed terms on
-    that step's minibatch, clipped over all of them, then the target Q networks' Polyak step
-    ``target <- eps * target + (1 - eps) * q`` (``SoftUpdate(eps=0.995)``). The test records each
-    step's minibatch and random state and redoes the steps by hand from the same initial weights:
-    a dropped ``zero_grad``, an optimizer that never steps (alpha's, say), a target that never moves
-    or moves at the wrong rate, a clip of only some gradients, all change the weights."""
-    cfg = _cfg(*SAC_SGD, f"algo.max_grad_norm={'null' if max_grad_norm is None else max_grad_norm}")
+def test_off_policy_update_is_the_hand_written_sgd_steps(algo, max_grad_norm):
+    """Each gradient step of SAC, TQC and CrossQ (32 frames x utd 0.125: 4) is one SGD step of the
+    actor, the Q networks and log(alpha) together, from a fresh gradient of the torchrl loss's summed
+    terms on that step's minibatch, clipped over all of them, then (SAC, TQC) the target Q
+    networks' Polyak step ``target <- eps * target + (1 - eps) * q`` (``SoftUpdate(eps=0.995)``);
+    CrossQ has no target, and its batch renormalization's running statistics move by the loss's
+    own forward passes. The test records each step's minibatch and random state and redoes the
+    steps by hand from the same initial weights: a dropped ``zero_grad``, an optimizer that never
+    steps (alpha's, say), a target that never moves or moves at the wrong rate (or a CrossQ target
+    update at all), a clip of only some gradients, all change the weights."""
+    cfg = _cfg(f"algo={algo}", *SAC_SGD, *OFF_POLICY[algo], f"algo.max_grad_norm={'null' if max_grad_norm is None else max_grad_norm}")
     torch.manual_seed(0)
     agent = make_agent(cfg, _env(), "state")
     torch.manual_seed(0)
@@ -167,9 +190,11 @@ def test_sac_update_is_the_hand_written_sgd_steps(max_grad_norm):
     assert len(seen) == 4
 
     lm = ref.loss
-    params = [*lm.actor_network_params.flatten_keys().values(), *lm.qvalue_network_params.flatten_keys().values(), lm.log_alpha]
+    params = [p for p in (*lm.actor_network_params.flatten_keys().values(), *lm.qvalue_network_params.flatten_keys().values(),
+                          lm.log_alpha) if p.requires_grad]
+    has_target = algo != "crossq"
     q = lm.qvalue_network_params.flatten_keys()
-    target = lm.target_qvalue_network_params.flatten_keys()
+    target = lm.target_qvalue_network_params.flatten_keys() if has_target else None
     for mb, rng in seen:
         torch.set_rng_state(rng)  # the actions the loss samples for s_t and s_t+1
         out = lm(mb)
@@ -181,31 +206,37 @@ def test_sac_update_is_the_hand_written_sgd_steps(max_grad_norm):
             for p, g in zip(params, grads):
                 if g is not None:
                     p -= 0.05 * g
-            for k in target.keys():
+            for k in target.keys() if has_target else ():
                 target[k].copy_(0.995 * target[k] + 0.005 * q[k])
 
     after, expected = agent.loss.state_dict(), ref.loss.state_dict()
     assert after.keys() == expected.keys()
     trained = [k for k in after if "network_params" in k or k == "log_alpha"]  # not the constants (alpha_init, ...)
-    _assert_same_steps(before, after, expected, trained)
-    assert any("target_qvalue" in k for k in trained) and "log_alpha" in trained
+    _assert_same_steps(before, after, expected, [k for k in trained if after[k].is_floating_point()])
+    assert any("target_qvalue" in k for k in trained) == has_target and "log_alpha" in trained
     for k in after:
         step = expected[k] - before[k]
         if k not in trained:
             assert torch.equal(after[k], before[k]), k
             continue
-        assert step.abs().max() > 0, f"{k} did not move in the hand-written steps"
-        torch.testing.assert_close(after[k] - before[k], step, rtol=1e-3, atol=1e-3 * float(step.abs().max()) + ULPS * float(before[k].abs().max()),
+        if not after[k].is_floating_point():  # CrossQ's count of normalized batches
+            assert torch.equal(after[k], expected[k]) and (step > 0).all(), k
+            continue
+        assert step.abs().max() > 0 or k in _normalized_away(agent), f"{k} did not move in the hand-written steps"
+        # + NOISE: a bias that a batch renormalization follows (CrossQ's) has a gradient of 0 in exact
+        # arithmetic (the normalization takes its mean away): float32 rounding is all its step has
+        torch.testing.assert_close(after[k] - before[k], step, rtol=1e-3, atol=1e-3 * float(step.abs().max()) + ULPS * float(before[k].abs().max()) + NOISE,
                                    msg=lambda m, k=k: f"{k}: {m}")
 
 
 @pytest.mark.parametrize("num_envs, synergy, act_dim", [(1, "adhoc", 7), (8, "adhoc", 7), (32, "adhoc", 7),
                                                          (32, "full20", 20)])
-def test_sac_target_entropy_is_one_hands_action_dimension(num_envs, synergy, act_dim):
+@pytest.mark.parametrize("algo", sorted(OFF_POLICY))
+def test_sac_target_entropy_is_one_hands_action_dimension(num_envs, synergy, act_dim, algo):
     """SAC's ``target_entropy="auto"`` is minus the action dimension of one hand, whatever the batch:
     torchrl takes the product of the spec's whole shape, which for ``[num_envs, k]`` is num_envs times
     too low (-224 for 32 hands of 7 synergies), and entropy tuning then drives alpha to zero."""
     kwargs = {} if num_envs == 1 else {"num_envs": num_envs}
     env = make_env("stabilize", "cube", synergy=synergy, max_steps=20, **kwargs)
-    agent = make_agent(_cfg("algo=sac", "algo.compile=false"), env, "state")
+    agent = make_agent(_cfg(f"algo={algo}", "algo.compile=false", "algo.buffer_size=64"), env, "state")
     assert float(agent.loss.target_entropy) == -act_dim

@@ -1,7 +1,12 @@
-"""PPO and SAC agents: TorchRL losses, value estimators and replay buffers, configured by Hydra.
+"""PPO, SAC, TQC and CrossQ agents: TorchRL losses, value estimators and replay buffers, configured by Hydra.
 
-No PPO or SAC math is written here: ``ClipPPOLoss`` + ``GAE`` and ``SACLoss`` + ``SoftUpdate`` come
-from ``torchrl.objectives``; the agents only wire networks, optimizers and minibatching.
+No PPO or SAC math is written here: ``ClipPPOLoss`` + ``GAE``, ``SACLoss``, ``TQCLoss`` and
+``CrossQLoss`` (+ ``SoftUpdate`` where the loss has target networks) come from
+``torchrl.objectives``; the agents only wire networks, optimizers and minibatching. The three
+off-policy agents are one class (:class:`SACAgent`) configured by ``conf/algo/<name>.yaml``: the
+loss's ``_target_``, the critic's shape (``critic.out_features``, ``critic.batch_renorm``) and the
+target update (null: none); another torchrl actor-critic loss of the SAC family is one config file
+and, for its own checks, one small subclass (docs/algorithms.md).
 """
 
 from __future__ import annotations
@@ -11,12 +16,13 @@ import warnings
 
 import torch
 from hydra.utils import instantiate
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.objectives import ValueEstimators
 
+from torchhand.errors import UserError
 from torchhand.models import make_actor, make_qvalue, make_value
 from torchhand.training.health import UpdateGuard
 
@@ -154,6 +160,8 @@ class PPOAgent:
 
     #: its buffer holds one batch and is emptied before the next: a checkpoint needs none of it
     keeps_replay = False
+    #: the critic can run the actor's trainable encoder (fm.critic's default with a shared encoder)
+    critic_shares_encoder = True
 
     def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int,
                  representation=None):
@@ -239,10 +247,18 @@ def hand_action_spec(action_spec):
 
 
 class SACAgent:
-    """SACLoss with twin Q networks, SoftUpdate targets and a uniform replay buffer."""
+    """SACLoss with twin Q networks, SoftUpdate targets and a uniform replay buffer.
+
+    The loss is ``algo.loss`` (any torchrl loss taking ``actor_network``, ``qvalue_network`` and
+    ``action_spec`` and exposing ``log_alpha``: SAC, TQC, CrossQ); the Q network's outputs and
+    normalization come from ``algo.critic``; ``algo.target_update: null`` for a loss without
+    target networks.
+    """
 
     #: a resume must refill the buffer (:meth:`replay_state`, ``checkpoints/replay.pt``)
     keeps_replay = True
+    #: the loss runs its Q networks as one vmapped ensemble with target copies: no shared encoder
+    critic_shares_encoder = False
 
     def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int,
                  representation=None):
@@ -256,13 +272,17 @@ class SACAgent:
                              f"(the Q networks read the state), or use a PPO algo to share it with the critic")
         self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes, prefix=rep.prefix if rep is not None else ())
         self.representation, self.aux = rep, None if rep is None else rep.aux
-        self.qvalue = make_qvalue(critic_key, critic_dim, act_dim, cfg.hidden_sizes)
+        critic = cfg.get("critic") or {}
+        renorm = critic.get("batch_renorm")
+        self.qvalue = make_qvalue(critic_key, critic_dim, act_dim, cfg.hidden_sizes,
+                                  out_features=int(critic.get("out_features", 1)),
+                                  batch_renorm=None if renorm is None else OmegaConf.to_container(renorm, resolve=True))
         # one hand's spec: torchrl's target_entropy="auto" is -prod(action_spec.shape), which for a
         # batched env's [num_envs, k] spec counts the hands too (-224 for 32 hands of 7 synergies)
         self.loss = instantiate(cfg.loss)(actor_network=self.actor, qvalue_network=self.qvalue,
                                           action_spec=hand_action_spec(action_spec))
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
-        self.target_update = instantiate(cfg.target_update)(self.loss)
+        self.target_update = instantiate(cfg.target_update)(self.loss) if cfg.get("target_update") else None
         make_opt = instantiate(cfg.optimizer)
         self.optimizer_actor = make_opt(_unique(self.loss.actor_network_params.flatten_keys().values(),
                                                 () if self.aux is None else self.aux.parameters()))
@@ -328,7 +348,8 @@ class SACAgent:
             if not self.guard.step(norm, self._optimizers):
                 skipped += 1
                 continue
-            self.target_update.step()
+            if self.target_update is not None:
+                self.target_update.step()
             _after_step(self.aux)
             sums.add_step(terms, out, norm)
             # the actor loss is mean(alpha * log pi - min Q) and entropy = -mean(log pi) on the same
@@ -340,7 +361,37 @@ class SACAgent:
         return stats
 
 
-AGENTS = {"ppo": PPOAgent, "sac": SACAgent}
+class TQCAgent(SACAgent):
+    """TQCLoss (Kuznetsov et al. 2020): SAC whose critics each give ``critic.out_features``
+    quantiles of the return; the target drops the top ``top_quantiles_to_drop_per_net`` per network
+    of the pooled atoms, which controls the overestimation that SAC's min over two networks does."""
+
+    def __init__(self, cfg: DictConfig, *args, **kwargs):
+        quantiles = int((cfg.get("critic") or {}).get("out_features", 1))
+        nets, drop = int(cfg.loss.num_qvalue_nets), int(cfg.loss.top_quantiles_to_drop_per_net)
+        if not 0 <= drop < quantiles:
+            raise UserError(f"algo.loss.top_quantiles_to_drop_per_net={drop} with algo.critic.out_features={quantiles}: "
+                            f"drop fewer quantiles than each of the {nets} critics gives (TQC's default: 2 of 25)")
+        super().__init__(cfg, *args, **kwargs)
+
+
+class CrossQAgent(SACAgent):
+    """CrossQLoss (Bhatt et al. 2024): SAC without target networks, whose critics normalize with
+    batch renormalization (``critic.batch_renorm``) over the current and the next transitions in one
+    forward pass. The renormalization is :class:`~torchhand.models.CappedBatchRenorm1d` (TorchRL's
+    with its warm-up counter fixed)."""
+
+    def __init__(self, cfg: DictConfig, *args, **kwargs):
+        if cfg.get("target_update"):
+            raise UserError("algo.target_update: CrossQ has no target networks (the critic's batch renormalization "
+                            "replaces them); set algo.target_update=null")
+        if (cfg.get("critic") or {}).get("batch_renorm") is None:
+            raise UserError("algo.critic.batch_renorm=null: CrossQ needs its critics normalized (without it the Q "
+                            "targets are the live networks' and diverge); give e.g. {momentum: 0.01, warmup_steps: 100000}")
+        super().__init__(cfg, *args, **kwargs)
+
+
+AGENTS = {"ppo": PPOAgent, "sac": SACAgent, "tqc": TQCAgent, "crossq": CrossQAgent}
 
 
 def agent_kind(algo: DictConfig) -> str:

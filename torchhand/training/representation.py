@@ -28,6 +28,7 @@ from torch import nn
 
 from torchhand import keys
 from torchhand.errors import UserError
+from torchhand.training.agents import AGENTS
 from torchhand.transforms.forward_model import encode
 
 FM_MODES = ("frozen", "finetune", "auxiliary", "self_predictive")
@@ -61,8 +62,9 @@ def fm_critic(cfg: DictConfig) -> str:
     the state for SAC, whose twin Q networks cannot share the actor's trainable encoder)."""
     critic = cfg.fm.get("critic", None)
     if critic is None:
-        sac = cfg.get("algo") is not None and cfg.algo.get("agent", cfg.algo.get("name")) == "sac"
-        return "latent" if fm_mode(cfg) in SHARED and not sac else "state"
+        kind = None if cfg.get("algo") is None else cfg.algo.get("agent", cfg.algo.get("name"))
+        shares = kind not in AGENTS or AGENTS[kind].critic_shares_encoder
+        return "latent" if fm_mode(cfg) in SHARED and shares else "state"
     if critic not in FM_CRITICS:
         raise UserError(f"fm.critic={critic!r}: choose 'state' (the critic sees the state) or 'latent' (the code, as the policy)")
     return critic
