@@ -38,3 +38,22 @@ def test_ppo_log_weight_is_the_method_boundedratioppoloss_overrides():
     assert _params(PPOLoss._log_weight) == ["self", "tensordict", "adv_shape"] == _params(BoundedRatioPPOLoss._log_weight)
     returns = inspect.signature(PPOLoss._log_weight).return_annotation
     assert str(returns).count(",") == 3, f"_log_weight returns {returns}: BoundedRatioPPOLoss unpacks 4 values"
+
+
+def test_vecnorm_stateful_norm_normalizes_with_the_running_statistics_and_leaves_them():
+    """HER rebuilds the goal's entries of a stored state with ``VecNormV2._stateful_norm`` (training/her.py):
+    the env's own normalization, without a statistics update."""
+    from torchhand import make_env
+    from torchhand.training.envs import obs_norm_of
+
+    env = make_env("lift", "cube", num_envs=2, seed=0)
+    env.append_transform(StableVecNorm(in_keys=["state"], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
+    norm = obs_norm_of(env)
+    env.rollout(3)  # statistics of a few steps
+    before = {k: v.clone() for k, v in norm.state_dict().items() if isinstance(v, torch.Tensor)}
+    state = torch.randn(2, env.observation_spec["state"].shape[-1])
+    out = norm._stateful_norm(TensorDict({"state": state}, [2]))["state"]
+    assert out.shape == state.shape and not torch.equal(out, state)
+    again = norm._stateful_norm(TensorDict({"state": state}, [2]))["state"]
+    after = {k: v for k, v in norm.state_dict().items() if isinstance(v, torch.Tensor)}
+    assert before and torch.equal(out, again) and after.keys() == before.keys() and all(torch.equal(v, before[k]) for k, v in after.items())

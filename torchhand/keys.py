@@ -42,6 +42,10 @@ SYNERGY_POS = "synergy_pos"  # actuator positions expressed in synergy coordinat
 APPLIED_ACTION = "applied_action"  # [20] the absolute targets the base env received this step (AppliedAction)
 JOINT_POS_HISTORY = "joint_pos_history"  # [24 k] joint angles of the last k steps, oldest first, now last (make_env joint_history)
 
+# Hindsight relabelling (torchhand.training.her).
+ACHIEVED_GOAL = "achieved_goal"  # [4] the object's orientation after the step: the goal it achieved
+SEGMENT_END = "segment_end"  # [1] bool: an episode end, or the last step of a hand's collector batch (HER's boundaries)
+
 # The forward model (torchhand.models.forward_model).
 LATENT = "latent"  # [d] the encoder's tanh bottleneck: what the policy sees with fm=on
 LATENT_STATE = "latent_state"  # [d + state] the code beside the state (fm.inputs=latent+state)

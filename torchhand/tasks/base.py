@@ -58,6 +58,9 @@ class Task(Transform):
     #: attributes a training schedule may change while the task runs (:meth:`set_scheduled`),
     #: besides every ``weights.<term>``: rotate's goal range and tolerance (a goal curriculum)
     schedulable: ClassVar[tuple[str, ...]] = ()
+    #: the goal-dependent terms a task recomputes for another goal (``goal_terms``, hindsight
+    #: relabelling: ``algo.her``); empty: the task does not support relabelling
+    relabel_terms: ClassVar[tuple[str, ...]] = ()
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

@@ -81,6 +81,10 @@ class RotateTask(Task):
     default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0, "progress": 0.0,
                        "turn_rate": 0.0, "spin": 0.0, "tilt": 0.0, "action_rate": 0.0, "pose": 0.0}
     schedulable = ("max_turn", "tolerance")
+    #: the terms that depend on the goal and that :meth:`goal_terms` recomputes for another one
+    #: (hindsight relabelling); ``key_orientation`` depends on the keys drawn with the goal too,
+    #: which no later state tells, so relabelling needs its weight at 0
+    relabel_terms = ("goal", "progress", "turn_rate")
     env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000}
 
     def __init__(
@@ -174,19 +178,18 @@ class RotateTask(Task):
         # "pending" marks the keys still to be paid; newly_reached wants the claimed ones.
         reached = rewards.newly_reached(quat, self.state["keys"], ~self.state["pending"], self.tolerance) & alive
         pending = self.state["pending"] & ~reached
-        to_goal = quat_angle(quat, self.state["goal"]).unsqueeze(-1)
-        before = quat_angle(tensordict.get(keys.OBJECT_POSE)[..., 3:], self.state["goal"]).unsqueeze(-1)
         # no progress across a drop or a physics restart (the object was moved, not turned)
         moved = dropped | next_tensordict.get(keys.SIM_RESET, torch.zeros_like(dropped))
-        progress = torch.where(moved, torch.zeros_like(to_goal), before - to_goal)
-        rates = self._rates(tensordict.get(keys.OBJECT_POSE)[..., 3:], quat, self.state["goal"], moved)
+        before_quat = tensordict.get(keys.OBJECT_POSE)[..., 3:]
+        rates = self._rates(before_quat, quat, self.state["goal"], moved)
+        goal_terms = self.goal_terms(before_quat, quat, self.state["goal"], dropped=dropped, moved=moved, rates=rates)
         # the targets the physics received this step against the last step's (AppliedAction's)
         applied = tensordict.get(keys.ACTION)
         previous = tensordict.get(keys.APPLIED_ACTION, None)
-        action_rate = (torch.zeros_like(to_goal) if previous is None or previous.shape != applied.shape
+        action_rate = (torch.zeros_like(goal_terms["progress"]) if previous is None or previous.shape != applied.shape
                        else (applied - previous).pow(2).sum(-1, keepdim=True))
         pose = (next_tensordict.get(keys.JOINT_POS) - self.state["start_joints"]).pow(2).sum(-1, keepdim=True)
-        at_goal = (to_goal < self.tolerance) & alive
+        at_goal = goal_terms["goal"].bool()
         new_goal, new_keys, valid = self._new_goals(quat)
         self.state["goal"] = torch.where(at_goal, new_goal, self.state["goal"])
         self.state["keys"] = torch.where(at_goal.unsqueeze(-1), new_keys, self.state["keys"])
@@ -197,13 +200,23 @@ class RotateTask(Task):
         next_tensordict.set(keys.GOAL_QUAT, self.state["goal"].clone())
         return {
             "key_orientation": reached.sum(-1, keepdim=True).float(),
-            "goal": at_goal.float(),
             "drop": dropped.float(),
-            "progress": progress,
             **rates,
+            **goal_terms,
             "action_rate": action_rate,
             "pose": pose,
         }
+
+    def goal_terms(self, before: torch.Tensor, after: torch.Tensor, goal: torch.Tensor, *, dropped: torch.Tensor,
+                   moved: torch.Tensor, rates: dict | None = None) -> dict[str, torch.Tensor]:
+        """The terms that depend on the goal (:attr:`relabel_terms`), for a step from orientation
+        ``before`` to ``after`` [..., 4] under ``goal``: ``goal`` (reached within ``tolerance``, not
+        on a drop), ``progress`` (the angle closed) and ``turn_rate``. A pure function of its
+        inputs, so that hindsight relabelling (``algo.her``) recomputes them for another goal."""
+        to_goal = quat_angle(after, goal).unsqueeze(-1)
+        progress = torch.where(moved, torch.zeros_like(to_goal), quat_angle(before, goal).unsqueeze(-1) - to_goal)
+        turn = (rates if rates is not None else self._rates(before, after, goal, moved))["turn_rate"]
+        return {"goal": ((to_goal < self.tolerance) & ~dropped).float(), "progress": progress, "turn_rate": turn}
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         next_tensordict = super()._step(tensordict, next_tensordict)

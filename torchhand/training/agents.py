@@ -25,6 +25,7 @@ from torchrl.objectives import ValueEstimators
 from torchhand.errors import UserError
 from torchhand.models import make_actor, make_qvalue, make_value
 from torchhand.training.health import UpdateGuard
+from torchhand.training.her import GoalRelabel, HandHERReplayBuffer, her_buffer_size, mark_segments
 
 
 def _loss_terms(loss_td: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -261,7 +262,7 @@ class SACAgent:
     critic_shares_encoder = False
 
     def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int,
-                 representation=None):
+                 representation=None, relabel: GoalRelabel | None = None):
         self.cfg = cfg
         act_dim = action_spec.shape[-1]
         rep = representation
@@ -298,7 +299,13 @@ class SACAgent:
         # actor reads the layout's observations while the Q networks read the state, at t and t+1
         q_obs = [k for k in self.qvalue.in_keys if k != self.loss.tensor_keys.action]
         self._keys = _replay_keys(self.loss, self.aux, *q_obs, *(("next", k) if isinstance(k, str) else ("next", *k) for k in q_obs))
-        self.buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+        self.relabel = relabel
+        if relabel is None:
+            self.buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+        else:  # hindsight relabelling (training/her.py): the goal, its reward terms and boundaries are kept too
+            self._keys = list(dict.fromkeys([*self._keys, *relabel.stored_keys()]))
+            self.buffer = HandHERReplayBuffer(relabel, size=her_buffer_size(cfg.buffer_size, cfg.frames_per_batch),
+                                              batch_size=cfg.batch_size, strategy=cfg.her, her_ratio=cfg.get("her_ratio", 0.8))
         self.guard = UpdateGuard()
 
     @property
@@ -328,6 +335,8 @@ class SACAgent:
         The count, not the buffer's length, decides: the buffer can be smaller than the warm-up
         (the thesis's 10,000 against the reference's 25,600), and a resumed run must not wait again.
         """
+        if self.relabel is not None:
+            mark_segments(batch)  # before flattening: where each hand's row ends
         self.buffer.extend(batch.select(*self._keys).reshape(-1))
         seen = len(self.buffer) if frames is None else frames
         if seen < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:
@@ -416,5 +425,11 @@ def make_agent(cfg: DictConfig, env, obs_key: str, critic_key: str | None = None
             return representation.width
         return int(env.observation_spec[key].shape[-1])
 
+    extra = {}
+    if cfg.algo.get("her"):
+        if not AGENTS[kind].keeps_replay:
+            raise UserError(f"algo.her={cfg.algo.her} with algo={cfg.algo.name}: hindsight relabelling needs a replay buffer; "
+                            f"use algo=sac, algo=tqc or algo=crossq")
+        extra["relabel"] = GoalRelabel(env)
     return AGENTS[kind](cfg.algo, env.action_spec, obs_key, width(obs_key), critic_key, width(critic_key),
-                        representation=representation)
+                        representation=representation, **extra)

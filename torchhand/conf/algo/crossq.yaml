@@ -10,6 +10,8 @@ utd_ratio: 0.25
 batch_size: 256
 buffer_size: 200000
 gamma: 0.99
+her: null                          # hindsight relabelling of the goal (task=rotate): future, final or episode; null: off
+her_ratio: 0.8                     # the share of each minibatch relabelled (HER's replay_k=4)
 max_grad_norm: null
 compile: false                        # not measured compiled (vmapped batch renormalization)
 critic:

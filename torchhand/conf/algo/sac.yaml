@@ -7,6 +7,8 @@ utd_ratio: 1.0                     # gradient updates per collected frame
 batch_size: 256
 buffer_size: 10000
 gamma: 0.99
+her: null                          # hindsight relabelling of the goal (task=rotate): future, final or episode; null: off
+her_ratio: 0.8                     # the share of each minibatch relabelled (HER's replay_k=4)
 max_grad_norm: null
 compile: true                      # torch.compile of the loss and the optimizer step: 1.40x -> 1.19x the plain-PyTorch step,
                                    # ~30 s to compile, paid back after ~5k updates (benchmarks/README.md); eager without a C++ compiler

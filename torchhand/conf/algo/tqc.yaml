@@ -11,6 +11,8 @@ utd_ratio: 0.25                       # gradient updates per collected frame (HE
 batch_size: 512
 buffer_size: 200000                   # ~0.4 GB of 245-D transitions, allocated at the first batch
 gamma: 0.99
+her: null                          # hindsight relabelling of the goal (task=rotate): future, final or episode; null: off
+her_ratio: 0.8                     # the share of each minibatch relabelled (HER's replay_k=4)
 max_grad_norm: null
 compile: false                        # not measured compiled (vmapped quantile critics)
 critic:
