@@ -14,7 +14,7 @@ from torchhand import keys, make_env
 from torchhand.errors import UserError
 from torchhand.geometry import quat_angle, quat_conj, quat_mul, twist_angle
 from torchhand.training.agents import make_agent
-from torchhand.training.envs import env_from_cfg
+from torchhand.training.envs import env_from_cfg, policy_keys
 from torchhand.training.her import GoalRelabel, HandHERReplayBuffer, mark_segments
 from torchhand.transforms import state_layout_of
 
@@ -160,12 +160,14 @@ def test_a_full_buffer_samples_after_a_multi_item_write():
     (["algo=ppo", "+algo.her=future"], "needs a replay buffer"),
     (["algo=sac", "algo.her=future", "task=lift"], "no goal to relabel"),
     (["algo=sac", "algo.her=future", "task=rotate"], "key_orientation=0"),
+    (["algo=sac", "algo.her=future", "task=rotate", "task.options.weights.key_orientation=0", "fm=on"], "fm=on"),
 ])
 def test_her_where_it_cannot_work_says_why(overrides, match):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=["run_dir=/tmp/unused", "env.num_envs=2", "algo.compile=false", *overrides])
+    actor, critic = policy_keys(cfg)
     with pytest.raises(UserError, match=match):
-        make_agent(cfg, env_from_cfg(cfg, seed=0), "state")
+        make_agent(cfg, env_from_cfg(cfg, seed=0), actor, critic)
 
 
 def test_a_bad_strategy_is_refused():

@@ -22,6 +22,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.objectives import ValueEstimators
 
+from torchhand import keys
 from torchhand.errors import UserError
 from torchhand.models import make_actor, make_qvalue, make_value
 from torchhand.training.health import UpdateGuard
@@ -430,6 +431,9 @@ def make_agent(cfg: DictConfig, env, obs_key: str, critic_key: str | None = None
         if not AGENTS[kind].keeps_replay:
             raise UserError(f"algo.her={cfg.algo.her} with algo={cfg.algo.name}: hindsight relabelling needs a replay buffer; "
                             f"use algo=sac, algo=tqc or algo=crossq")
+        if obs_key != keys.STATE or critic_key != keys.STATE or representation is not None:
+            raise UserError(f"algo.her with fm=on: the networks read {obs_key!r}, whose goal part relabelling does not "
+                            f"rebuild (it rebuilds 'state'); train with fm=off, or algo.her=null")
         extra["relabel"] = GoalRelabel(env)
     return AGENTS[kind](cfg.algo, env.action_spec, obs_key, width(obs_key), critic_key, width(critic_key),
                         representation=representation, **extra)
