@@ -176,7 +176,7 @@ def test_a_bad_space_fails_before_the_first_trial(tmp_path):
     assert not (tmp_path / "smoke" / "trial_000").exists()
 
 
-@pytest.mark.parametrize("name", ["lift_cube", "explore_cube"])
+@pytest.mark.parametrize("name", ["lift_cube", "explore_cube", "rotate_cube"])
 def test_shipped_studies_are_valid(name):
     cfg = compose_tune(f"tune={name}")
     from torchhand.experiments.tune import trial_config
