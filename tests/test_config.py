@@ -147,12 +147,12 @@ def test_smoke_config_shrinks_everything():
     assert cfg.total_frames == 4096 and cfg.eval_episodes == 2
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("algo", ["ppo", "sac", "tqc", "crossq"])
 def test_short_runs_fit_their_budget(algo):
     cfg, notes = fit_budget(make_cfg(f"algo={algo}", "total_frames=4096"))
     assert cfg.total_frames == 4096
     assert cfg.algo.frames_per_batch <= 2048 and cfg.checkpoint_every <= 4096
-    if algo == "sac":
+    if algo != "ppo":
         assert cfg.algo.init_random_frames <= 1024 and cfg.algo.batch_size <= 1024
     assert cfg.total_frames % cfg.algo.frames_per_batch == 0
     cfg, notes = fit_budget(make_cfg(f"algo={algo}", "total_frames=1000"))
