@@ -19,6 +19,7 @@ from torchhand import keys
 from torchhand.envs.base import follow_env_seed, reset_mask
 from torchhand.envs.model import HandModel
 from torchhand.tasks import rewards
+from torchhand.transforms.walk import transforms_of
 
 METRIC_REDUCTIONS = ("last", "mean")
 
@@ -191,6 +192,14 @@ class Task(Transform):
 
     def extra_repr(self) -> str:
         return f"weights={self.weights}"
+
+
+def task_of(env) -> Task:
+    """The :class:`Task` transform in ``env``'s stack (a ``make_env`` env, or one built by hand)."""
+    task = next((t for t in transforms_of(env) if isinstance(t, Task)), None)
+    if task is None:
+        raise ValueError("this env has no torchhand task transform: build it with torchhand.make_env")
+    return task
 
 
 class EpisodeState:

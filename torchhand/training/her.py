@@ -38,7 +38,7 @@ from torchrl.envs import ClipTransform, VecNormV2
 
 from torchhand import keys
 from torchhand.errors import UserError
-from torchhand.tasks.base import Task
+from torchhand.tasks.base import task_of
 from torchhand.transforms import state_layout_of
 from torchhand.transforms.goal import goal_relative
 from torchhand.transforms.walk import transforms_of
@@ -86,7 +86,10 @@ class GoalRelabel:
     """
 
     def __init__(self, env):
-        task = next((t for t in transforms_of(env) if isinstance(t, Task)), None)
+        try:
+            task = task_of(env)
+        except ValueError:
+            task = None
         if task is None or not task.relabel_terms:
             with_goal = "rotate" if task is None else task.name
             raise UserError(f"algo.her: the {with_goal!r} task has no goal to relabel; hindsight relabelling is for "

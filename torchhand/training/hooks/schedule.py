@@ -6,9 +6,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from torchhand.errors import UserError
-from torchhand.tasks.base import Task
+from torchhand.tasks.base import task_of
 from torchhand.training.hooks.base import Hook, Step
-from torchhand.transforms.walk import transforms_of
 
 
 @dataclass(frozen=True)
@@ -61,14 +60,6 @@ def parse_schedule(schedule: Mapping | None) -> dict[str, Ramp]:
         except (TypeError, ValueError) as e:
             raise UserError(f"{where}: {e}; {usage}") from None
     return ramps
-
-
-def task_of(env) -> Task:
-    """The :class:`~torchhand.tasks.Task` transform in ``env``'s stack."""
-    task = next((t for t in transforms_of(env) if isinstance(t, Task)), None)
-    if task is None:
-        raise ValueError("this env has no torchhand task transform: build it with torchhand.make_env")
-    return task
 
 
 class TaskSchedule(Hook):
