@@ -85,7 +85,7 @@ def test_every_rule_names_a_key_of_the_config():
     """A rule for a key that no config has would check nothing: each one is found in some config."""
     from omegaconf import OmegaConf
 
-    configs = [make_cfg(f"algo={a}") for a in ("ppo", "sac")] + [make_cfg("fm=on", "synergy=human")]
+    configs = [make_cfg(f"algo={a}") for a in ("ppo", "sac", "tqc", "crossq")] + [make_cfg("fm=on", "synergy=human")]
     for key in RULES:
         assert any(OmegaConf.select(c, key, default="<absent>") != "<absent>" for c in configs), key
 

@@ -51,12 +51,20 @@ _GOAL_ENTRIES = (keys.GOAL_QUAT, keys.GOAL_REL_QUAT, keys.GOAL_ERROR)
 def mark_segments(batch: TensorDictBase) -> TensorDictBase:
     """Write ``("next", "segment_end")`` into a collector batch ``[*hands, T]``: ``done``, or the
     last step of the hand's row, so that a flattened batch has a boundary wherever one hand's
-    transitions end and the next hand's begin.
+    transitions end and the next hand's begin; and ``("next", "achieved_goal")``, the orientation
+    (the quaternion of ``object_pose``) that each transition reached.
 
     Examples:
-        >>> batch = TensorDict({("next", "done"): torch.tensor([[False, True, False], [False, False, False]]).unsqueeze(-1)}, [2, 3])
-        >>> mark_segments(batch)["next", "segment_end"].squeeze(-1).tolist()
+        >>> pose = torch.zeros(2, 3, 7)
+        >>> pose[..., 3] = 1.0
+        >>> batch = TensorDict({
+        ...     ("next", "done"): torch.tensor([[False, True, False], [False, False, False]]).unsqueeze(-1),
+        ...     ("next", "object_pose"): pose}, [2, 3])
+        >>> batch = mark_segments(batch)
+        >>> batch["next", "segment_end"].squeeze(-1).tolist()
         [[False, True, True], [False, False, True]]
+        >>> batch["next", "achieved_goal"][0, 0].tolist()
+        [1.0, 0.0, 0.0, 0.0]
     """
     end = batch.get(("next", keys.DONE)).clone()
     end[..., -1, :] = True
