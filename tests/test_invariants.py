@@ -29,7 +29,7 @@ from torchhand.envs.constants import (
 )
 from torchhand.envs.model import RESET_MIN_HEIGHT
 from torchhand.tasks import TASKS, rewards
-from torchhand.tasks.base import EpisodeState
+from torchhand.tasks.base import EpisodeState, Task
 from torchhand.transforms import DeltaActionClip
 from torchhand.transforms.walk import transforms_of
 
@@ -232,6 +232,14 @@ def scramble(env, seed):
         container[k] = new
 
 
+def carry_scrambled_task_state(env, td):
+    """A task's episode state travels in the tensordict, and the next call reads it from there: the
+    scrambled state must be the one the tensordict carries, or the scramble would test nothing."""
+    for t in transforms_of(env):
+        if isinstance(t, Task) and t.state.tensors:
+            td.set(keys.TASK_STATE, TensorDict({k: v.clone() for k, v in t.state.tensors.items()}, batch_size=td.batch_size))
+
+
 def _snapshot(env):
     return {path: torch.as_tensor(container[k]).clone() for container, k, path in hand_buffers(env)}
 
@@ -249,6 +257,7 @@ def play(build, reset_some: bool, *, before=3, after=2, freeze=None):
     if freeze is not None:
         freeze(env)
     scramble(env, seed=1)
+    carry_scrambled_task_state(env, td)
     if reset_some:
         td = env.reset(td.set("_reset", MASK.clone()))
     at_reset, buffers = td.clone(), _snapshot(env)
@@ -265,7 +274,8 @@ def assert_others_kept(build, task, freeze=None):
                                                                         play(build, False, freeze=freeze))
     assert reset_buf.keys() == ref_buf.keys()
     own = [p for p in reset_buf if not p.startswith("NativeHandEnv")]
-    assert own or task == "stabilize", "no per-hand buffer found: the comparison would mean nothing"
+    # stabilize and lift keep nothing per hand across steps (lift's metric is a function of the step)
+    assert own or task in ("stabilize", "lift"), "no per-hand buffer found: the comparison would mean nothing"
     for path, value in reset_buf.items():
         assert torch.equal(value[KEEP], ref_buf[path][KEEP]), f"{path}: the reset changed hands it did not reset"
     for key in ref_td.keys(True, True):
@@ -285,7 +295,7 @@ def assert_others_kept(build, task, freeze=None):
 def test_a_partial_reset_keeps_every_other_hand_as_it_was(task, object):
     """TorchRL's collectors reset only the hands whose episode ended (``_reset`` mask). The hands
     that go on must be untouched: their physics, every transform's per-hand buffers (the task's
-    episode state: visited cells, goals, counts, off-palm; relative control's targets; the previous
+    episode state: visited cells, goals, counts; relative control's targets; the previous
     touch) and everything the next steps write for them are those of a run without that reset."""
     assert_others_kept(lambda: make_env(task, object, num_envs=4, seed=7, randomize_orientation=True, max_steps=50), task)
 

@@ -121,8 +121,8 @@ def test_the_goal_timeout_truncates_an_episode_without_a_goal():
 def test_a_reached_goal_restarts_the_timeout_clock():
     env = make_env("rotate", "cube", seed=0, goal_timeout=6)
     td = env.reset()
-    task = _rotate_task(env)
-    task.state["goal"] = td[keys.OBJECT_POSE][3:].clone()  # the goal is where the cube is: reached at once
+    # the goal is where the cube is: reached at once (the task's state travels in the tensordict)
+    td[keys.TASK_STATE, "goal"] = td[keys.OBJECT_POSE][3:].clone()
     truncated, goals = [], []
     for _ in range(7):
         td = env.step(td.set(keys.ACTION, torch.zeros(env.action_spec.shape)))

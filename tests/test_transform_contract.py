@@ -15,11 +15,12 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.envs import Compose, ParallelEnv, SerialEnv, TransformedEnv
-from torchrl.envs.utils import check_env_specs
+from torchrl.envs.utils import check_env_specs, step_mdp
 
 from torchhand import keys
 from torchhand.envs import make_base_env
 from torchhand.tasks import TASKS
+from torchhand.tasks.base import task_of
 from torchhand.transforms import (
     DEFAULT_LAYOUT,
     AppliedAction,
@@ -130,8 +131,57 @@ def test_under_parallel_env(name):
             value = td["next", key]
             if value.is_floating_point():
                 assert torch.isfinite(value).all(), f"{name}: next/{key} not finite"
+        if name.startswith("task:") and (keys.TASK_STATE, "count") in env.full_state_spec.keys(True, True):
+            # the workers go on from the state the parent's tensordict carries, set by hand here
+            td = env.reset()
+            td[keys.TASK_STATE, "count"] = torch.full_like(td[keys.TASK_STATE, "count"], 5)
+            out = env.step(td.set(keys.ACTION, env.action_spec.rand()))
+            metric = TASKS[name.removeprefix("task:")].metric_key
+            assert (out["next", metric] >= 5).all() and (out["next", keys.TASK_STATE, "count"] >= 5).all()
     finally:
         env.close()
+
+
+def _garbage(value: torch.Tensor) -> torch.Tensor:
+    if value.dtype == torch.bool:
+        return ~value
+    return value + (7 if not value.is_floating_point() else 1.0)
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_a_task_goes_on_from_the_state_its_tensordict_carries(name):
+    """A task's episode state is ``("task_state", ...)`` in the tensordict and in the env's state
+    and observation specs, and each step goes on from what its input carries: a task whose
+    attributes are overwritten with garbage before every step and reset gives the same steps."""
+    runs = []
+    for scramble in (False, True):
+        env = appended(f"task:{name}", num_envs=2, seed=3)
+        task = task_of(env)
+        generator = torch.Generator().manual_seed(0)
+        td, steps = env.reset(), []
+        for t in range(8):
+            if scramble:
+                task.state.tensors = {k: _garbage(v) for k, v in task.state.tensors.items()}
+            if t == 5:  # a partial reset, as a collector does it: the other hand keeps its state
+                td = env.reset(td.set("_reset", torch.tensor([[True], [False]])))
+                steps.append(td.exclude("_reset").clone())
+                if scramble:
+                    task.state.tensors = {k: _garbage(v) for k, v in task.state.tensors.items()}
+            action = torch.rand(env.action_spec.shape, generator=generator) * 2 - 1
+            stepped = env.step(td.set(keys.ACTION, action))
+            steps.append(stepped["next"].clone())
+            td = step_mdp(stepped)
+        runs.append(steps)
+    state_keys = set(task.episode_state_spec(torch.Size([2]), "cpu"))
+    if not state_keys:
+        assert keys.TASK_STATE not in env.full_state_spec.keys() and keys.TASK_STATE not in steps[0].keys()
+        return
+    assert set(env.full_state_spec[keys.TASK_STATE].keys()) == state_keys
+    assert set(env.observation_spec[keys.TASK_STATE].keys()) == state_keys
+    for t, (kept, scrambled) in enumerate(zip(*runs)):
+        assert set(kept[keys.TASK_STATE].keys()) == state_keys
+        for key in kept.keys(True, True):
+            assert torch.equal(kept[key], scrambled[key]), f"{name}: step {t}: next/{key}"
 
 
 @pytest.mark.parametrize("name", sorted(FROM_STORAGE))

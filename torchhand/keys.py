@@ -33,6 +33,7 @@ GOAL_QUAT = "goal_quat"  # [4] rotate goal orientation, wxyz
 GOAL_REL_QUAT = "goal_rel_quat"  # [4] the rotation from the object to the goal, world frame, w >= 0 (GoalRelative)
 GOAL_ERROR = "goal_error"  # [2] sin, cos of the signed error to the goal about the task's axis (GoalRelative)
 WRIST_TARGET = "wrist_target"  # [2] stabilize: the wrist targets the task drives, in action units
+TASK_STATE = "task_state"  # nested: (TASK_STATE, <name>) -> the episode state a task carries from step to step
 
 # Written by transforms (torchhand.transforms).
 STATE = "state"  # concatenated policy input (StateConcat)

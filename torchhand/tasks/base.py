@@ -11,8 +11,8 @@ from __future__ import annotations
 from typing import ClassVar
 
 import torch
-from tensordict import TensorDictBase
-from torchrl.data import Categorical, Composite, Unbounded
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs import Transform
 
 from torchhand import keys
@@ -34,7 +34,17 @@ class Task(Transform):
             default :attr:`HandModel.drop_threshold` (the object's bounding radius).
 
     Subclasses implement :meth:`_terms` (per-step unweighted terms) and, when they keep episode
-    state, :meth:`_reset_episode`.
+    state, :meth:`_reset_episode` and :meth:`episode_state_spec`.
+
+    **Episode state lives in the tensordict.** What a task keeps from one step to the next (rotate's
+    goal, explore's visited orientations) is an entry ``("task_state", <name>)`` of the step's
+    tensordict, declared in the env's state and observation specs, as TorchRL's own stateful
+    transforms keep theirs: a step reads it from its input and writes it to ``"next"``, so
+    ``step_mdp`` carries it, ``SerialEnv`` and ``ParallelEnv`` ship it to their workers, and a
+    tensordict saved mid-episode (or edited by hand) is where the next step goes on from. The
+    subclasses work on :attr:`state` (an :class:`EpisodeState`), which each call fills from its
+    input; a call whose input does not carry the state (a tensordict built by hand without it)
+    goes on from the state of the last call.
     """
 
     name: ClassVar[str]
@@ -87,6 +97,7 @@ class Task(Transform):
         self.drop_threshold = hand.drop_threshold if drop_threshold is None else float(drop_threshold)
         if self.drop_threshold <= 0:
             raise ValueError(f"drop_threshold={drop_threshold} must be > 0 (metres below the resting height)")
+        self.state = EpisodeState()
 
     def schedule_names(self) -> list[str]:
         """What :meth:`set_scheduled` takes: ``weights.<term>`` for every term, then :attr:`schedulable`."""
@@ -128,6 +139,11 @@ class Task(Transform):
     def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
         """Reset the episode state of the envs in ``mask`` and write the task's observations."""
 
+    def episode_state_spec(self, shape: torch.Size, device) -> dict[str, TensorSpec]:
+        """The specs of the episode state the task keeps, by name (``("task_state", name)`` in the
+        tensordict), each shaped ``[*shape, ...]``; empty for a task without episode state."""
+        return {}
+
     def _metric(self) -> torch.Tensor | None:
         """Current metric per env, ``[*batch, 1]`` (``None`` when another transform writes it)."""
         return None
@@ -140,7 +156,20 @@ class Task(Transform):
         height = next_tensordict.get(keys.OBJECT_POSE)[..., 2:3]
         return rewards.dropped(height, self.rest_height, self.drop_threshold)
 
+    def _load_state(self, tensordict: TensorDictBase | None) -> None:
+        carried = None if tensordict is None else tensordict.get(keys.TASK_STATE, None)
+        if carried is not None:
+            for name, value in carried.items():
+                self.state[name] = value
+
+    def _store_state(self, tensordict: TensorDictBase) -> None:
+        if self.state.tensors:
+            # clones: the next step's in-place-free updates must not reach back into this step's data
+            tensordict.set(keys.TASK_STATE, TensorDict({k: v.clone() for k, v in self.state.tensors.items()},
+                                                       batch_size=tensordict.batch_size, device=tensordict.device))
+
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        self._load_state(tensordict)
         dropped = self.dropped(next_tensordict)
         terms = self._terms(tensordict, next_tensordict, dropped)
         reward = sum(self.weights[name] * value for name, value in terms.items())
@@ -152,6 +181,7 @@ class Task(Transform):
         next_tensordict.set(keys.TERMINATED, terminated)
         next_tensordict.set(keys.DONE, next_tensordict.get(keys.DONE) | terminated)
         self._write_metric(next_tensordict)
+        self._store_state(next_tensordict)
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
@@ -160,12 +190,14 @@ class Task(Transform):
             follow_env_seed(self)
         device = tensordict_reset.device
         mask = reset_mask(tensordict, tensordict_reset.batch_size, device)
+        self._load_state(tensordict)  # the hands outside ``mask`` go on with the state they carry
         self._reset_episode(tensordict_reset, mask)
         shape = (*tensordict_reset.batch_size, 1)
         for name in self.default_weights:
             tensordict_reset.set(keys.reward_term(name), torch.zeros(shape, device=device))
         tensordict_reset.set(keys.DROPPED, torch.zeros(shape, dtype=torch.bool, device=device))
         self._write_metric(tensordict_reset)
+        self._store_state(tensordict_reset)
         return tensordict_reset
 
     def _write_metric(self, tensordict: TensorDictBase) -> None:
@@ -188,7 +220,23 @@ class Task(Transform):
         metric = self.metric_spec(shape, device)
         if metric is not None:
             observation_spec[self.metric_key] = metric
+        state = self._state_composite(shape, device)
+        if state is not None:
+            observation_spec[keys.TASK_STATE] = state
         return observation_spec
+
+    def transform_input_spec(self, input_spec: Composite) -> Composite:
+        # The episode state is an input of every step (as DeltaActionClip's targets are): declared
+        # in the state spec, so that batched envs send it to their workers.
+        state = self._state_composite(input_spec.shape, input_spec.device)
+        if state is not None:
+            input_spec = input_spec.clone()
+            input_spec["full_state_spec"][keys.TASK_STATE] = state
+        return input_spec
+
+    def _state_composite(self, shape: torch.Size, device) -> Composite | None:
+        specs = self.episode_state_spec(shape, device)
+        return Composite(specs, shape=shape, device=device) if specs else None
 
     def extra_repr(self) -> str:
         return f"weights={self.weights}"

@@ -6,18 +6,52 @@ import math
 
 import torch
 from tensordict import TensorDictBase
+from torchrl.data import Categorical, Unbounded
 
 from torchhand import keys
 from torchhand.envs.model import HandModel
 from torchhand.geometry import quat_from_axis_angle, quat_mul
 from torchhand.tasks import rewards
-from torchhand.tasks.base import EpisodeState, Task
+from torchhand.tasks.base import Task
 
 #: Table 3.4: +/-90 degrees about each axis, and 180 degrees (one key per axis: +180 and -180
 #: are the same orientation), as (axis, angle) in the world frame.
 KEY_TURNS = (
     [(axis, sign * math.pi / 2) for axis in "xyz" for sign in (1, -1)] + [(axis, math.pi) for axis in "xyz"]
 )
+
+
+#: bits of the visited set per int64 word: 63, so that ``1 << bit`` never reaches the sign bit
+WORD_BITS = 63
+
+
+def visited_words(n_bins: int) -> int:
+    """int64 words that hold a visited flag for each of ``n_bins`` orientation cells.
+
+    The set travels in the tensordict every step (the task's episode state): packed, it is 1.9 kB
+    per hand instead of 14.6 kB of bools, which collectors copy twice a step.
+
+    Examples:
+        >>> visited_words(rewards.n_orientation_bins())
+        233
+    """
+    return math.ceil(n_bins / WORD_BITS)
+
+
+def mark_visited(words: torch.Tensor, cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mark the orientation ``cell`` [..., 1] in the packed set ``words`` [..., W]; returns the new
+    words and whether the cell was new [..., 1].
+
+    Examples:
+        >>> words = torch.zeros(1, visited_words(200), dtype=torch.int64)
+        >>> words, new = mark_visited(words, torch.tensor([[130]]))
+        >>> new.item(), mark_visited(words, torch.tensor([[130]]))[1].item()
+        (True, False)
+    """
+    word, bit = cell // WORD_BITS, cell % WORD_BITS
+    held = words.gather(-1, word)
+    new = ((held >> bit) & 1) == 0
+    return words.scatter(-1, word, held | (1 << bit)), new
 
 
 def key_orientations(reference: torch.Tensor) -> torch.Tensor:
@@ -63,17 +97,27 @@ class ExploreTask(Task):
             raise ValueError(f"key_tolerance={key_tolerance} rad must be in (0, pi/2): keys are 90 degrees apart")
         self.key_tolerance = float(key_tolerance)
         self.n_bins = rewards.n_orientation_bins()
-        self.state = EpisodeState()
+        self.n_words = visited_words(self.n_bins)
+
+    def episode_state_spec(self, shape, device):
+        """The orientation cells visited (packed in int64 words, :func:`mark_visited`), the key
+        turns claimed and their orientations, and the count of cells (the metric)."""
+        return {
+            "visited": Unbounded(shape=(*shape, self.n_words), dtype=torch.int64, device=device),
+            "claimed": Categorical(2, shape=(*shape, len(KEY_TURNS)), dtype=torch.bool, device=device),
+            "count": Unbounded(shape=(*shape, 1), dtype=torch.int64, device=device),
+            "targets": Unbounded(shape=(*shape, len(KEY_TURNS), 4), device=device),
+        }
 
     def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
         batch = tensordict_reset.batch_size
         quat = tensordict_reset.get(keys.OBJECT_POSE)[..., 3:]
-        visited = self.state.ensure("visited", (*batch, self.n_bins), torch.bool, False, device=quat.device)
+        visited = self.state.ensure("visited", (*batch, self.n_words), torch.int64, 0, device=quat.device)
         claimed = self.state.ensure("claimed", (*batch, len(KEY_TURNS)), torch.bool, False, device=quat.device)
         count = self.state.ensure("count", (*batch, 1), torch.int64, 0, device=quat.device)
         targets = self.state.ensure("targets", (*batch, len(KEY_TURNS), 4), device=quat.device)
         m = mask.unsqueeze(-1)
-        first = torch.nn.functional.one_hot(rewards.orientation_bin(quat), self.n_bins).bool()
+        first, _ = mark_visited(torch.zeros_like(visited), rewards.orientation_bin(quat).unsqueeze(-1))
         self.state["visited"] = torch.where(m, first, visited)
         self.state["claimed"] = claimed & ~m
         self.state["count"] = torch.where(m, torch.ones_like(count), count)
@@ -83,9 +127,9 @@ class ExploreTask(Task):
         quat = next_tensordict.get(keys.OBJECT_POSE)[..., 3:]
         alive = ~dropped
         cell = rewards.orientation_bin(quat).unsqueeze(-1)
-        visited = self.state["visited"]
-        new = ~visited.gather(-1, cell) & alive
-        self.state["visited"] = visited.scatter(-1, cell, visited.gather(-1, cell) | new)
+        marked, new = mark_visited(self.state["visited"], cell)
+        new = new & alive  # a drop's cell is not paid, nor kept
+        self.state["visited"] = torch.where(alive, marked, self.state["visited"])
         self.state["count"] = self.state["count"] + new.to(torch.int64)
         reached = rewards.newly_reached(quat, self.state["targets"], self.state["claimed"], self.key_tolerance)
         reached = reached & alive

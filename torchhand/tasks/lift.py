@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import torch
+from torchrl.data import Categorical
 
 from torchhand import keys
 from torchhand.envs.model import HandModel
@@ -45,16 +46,16 @@ class LiftTask(Task):
         super().__init__(hand, **kwargs)
         self.height_ref = self.rest_height + HEIGHT_REF_ABOVE_REST if height_ref is None else float(height_ref)
         self.register_buffer("palm_index", torch.as_tensor(hand.palm_index))
-        self._off_palm = None
 
+    # Lift keeps no episode state: its metric is a function of the step's touch, written straight
+    # into the tensordict (a partial reset's other hands keep theirs: TorchRL merges the reset).
     def _reset_episode(self, tensordict_reset, mask):
-        contact = rewards.palm_contact(tensordict_reset.get(keys.TOUCH), self.palm_index)
-        self._off_palm = ~contact if self._off_palm is None else torch.where(mask.unsqueeze(-1), ~contact, self._off_palm)
+        tensordict_reset.set(keys.OFF_PALM, ~rewards.palm_contact(tensordict_reset.get(keys.TOUCH), self.palm_index))
 
     def _terms(self, tensordict, next_tensordict, dropped):
         touch = next_tensordict.get(keys.TOUCH)
         height = next_tensordict.get(keys.OBJECT_POSE)[..., 2:3]
-        self._off_palm = ~rewards.palm_contact(touch, self.palm_index)
+        next_tensordict.set(keys.OFF_PALM, ~rewards.palm_contact(touch, self.palm_index))
         alive = (~dropped).float()  # as in the other tasks, the drop step pays the drop term only
         return {
             "palm": rewards.palm_term(touch, self.palm_index) * alive,
@@ -62,10 +63,5 @@ class LiftTask(Task):
             "drop": dropped.float(),
         }
 
-    def _metric(self):
-        return self._off_palm
-
     def metric_spec(self, shape, device):
-        from torchrl.data import Categorical
-
         return Categorical(2, shape=(*shape, 1), dtype=torch.bool, device=device)

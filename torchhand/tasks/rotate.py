@@ -6,13 +6,13 @@ import math
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Composite, Unbounded
+from torchrl.data import Categorical, Composite, Unbounded
 
 from torchhand import keys
 from torchhand.envs.model import N_SUBSTEPS, HandModel
 from torchhand.geometry import quat_angle, quat_conj, quat_from_axis_angle, quat_mul, twist_angle
 from torchhand.tasks import rewards
-from torchhand.tasks.base import EpisodeState, Task
+from torchhand.tasks.base import Task
 
 AXES = ("z", "x")
 
@@ -122,7 +122,6 @@ class RotateTask(Task):
         self.n_keys = math.ceil(math.pi / key_spacing - 1e-9) - 1
         self.generator = torch.Generator()
         self.set_seed(0 if seed is None else seed)
-        self.state = EpisodeState()
 
     def set_seed(self, seed: int) -> None:
         """Seed the goal sampler (``HandEnv.set_seed`` calls this with a seed derived from the env's)."""
@@ -160,6 +159,20 @@ class RotateTask(Task):
         self.state["since"] = torch.where(m, torch.zeros_like(since), since)
         self.state["start_joints"] = torch.where(m, joints, start)
         tensordict_reset.set(keys.GOAL_QUAT, self.state["goal"].clone())
+
+    def episode_state_spec(self, shape, device):
+        """The goal and its keys (``pending``: the keys still to be paid), the goals reached
+        (``count``), the steps since the last one (``since``, ``goal_timeout``'s clock) and the
+        joints at the episode's start (the ``pose`` term's reference)."""
+        flag = lambda *tail: Categorical(2, shape=(*shape, *tail), dtype=torch.bool, device=device)  # noqa: E731
+        return {
+            "goal": Unbounded(shape=(*shape, 4), device=device),
+            "keys": Unbounded(shape=(*shape, self.n_keys, 4), device=device),
+            "pending": flag(self.n_keys),
+            "count": Unbounded(shape=(*shape, 1), dtype=torch.int64, device=device),
+            "since": Unbounded(shape=(*shape, 1), dtype=torch.int64, device=device),
+            "start_joints": Unbounded(shape=(*shape, self.hand.n_joints), device=device),
+        }
 
     def _rates(self, before: torch.Tensor, after: torch.Tensor, goal: torch.Tensor, moved: torch.Tensor) -> dict:
         """The clipped rates (rad/s) of the step from orientation ``before`` to ``after``: about the
