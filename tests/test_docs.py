@@ -18,7 +18,8 @@ def python_blocks_of(path: Path) -> list[str]:
 #: every composition the docs show: (file, block index)
 COMPOSITIONS = [("docs/compose.md", i) for i in range(len(python_blocks_of(ROOT / "docs" / "compose.md")))] + [
     ("README.md", i) for i in range(len(python_blocks_of(ROOT / "README.md")))] + [
-    ("docs/tasks.md", i) for i in range(len(python_blocks_of(ROOT / "docs" / "tasks.md")))]
+    ("docs/tasks.md", i) for i in range(len(python_blocks_of(ROOT / "docs" / "tasks.md")))] + [
+    ("docs/algorithms.md", i) for i in range(len(python_blocks_of(ROOT / "docs" / "algorithms.md")))]
 
 
 @pytest.mark.parametrize("page, index", COMPOSITIONS)

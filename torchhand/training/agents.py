@@ -1,4 +1,4 @@
-"""PPO, SAC, TQC and CrossQ agents: TorchRL losses, value estimators and replay buffers, configured by Hydra.
+"""PPO, SAC, TQC and CrossQ agents: TorchRL losses, value estimators and replay buffers.
 
 No PPO or SAC math is written here: ``ClipPPOLoss`` + ``GAE``, ``SACLoss``, ``TQCLoss`` and
 ``CrossQLoss`` (+ ``SoftUpdate`` where the loss has target networks) come from
@@ -7,6 +7,16 @@ off-policy agents are one class (:class:`SACAgent`) configured by ``conf/algo/<n
 loss's ``_target_``, the critic's shape (``critic.out_features``, ``critic.batch_renorm``) and the
 target update (null: none); another torchrl actor-critic loss of the SAC family is one config file
 and, for its own checks, one small subclass (docs/algorithms.md).
+
+The agents take typed settings (:mod:`torchhand.training.algo_config`: ``PPOConfig``,
+``SACConfig``, ...), built in Python without Hydra or from a composed ``algo`` group.
+
+Examples:
+    >>> from torchhand import make_env
+    >>> env = make_env("lift", "egg", num_envs=2)
+    >>> agent = make_agent(PPOConfig(epochs=2, frames_per_batch=64, minibatch_size=32), env, "state")
+    >>> type(agent).__name__, agent.cfg.epochs
+    ('PPOAgent', 2)
 """
 
 from __future__ import annotations
@@ -15,8 +25,7 @@ import math
 import warnings
 
 import torch
-from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
@@ -25,6 +34,16 @@ from torchrl.objectives import ValueEstimators
 from torchhand import keys
 from torchhand.errors import UserError
 from torchhand.models import make_actor, make_qvalue, make_value
+from torchhand.training.algo_config import (  # agent_kind and the configs: re-exported
+    AlgoConfig,
+    CrossQConfig,
+    PPOConfig,
+    SACConfig,
+    TQCConfig,
+    agent_kind,
+    algo_config,
+    loss_option,
+)
 from torchhand.training.health import UpdateGuard
 from torchhand.training.her import GoalRelabel, HandHERReplayBuffer, her_buffer_size, mark_segments
 
@@ -96,10 +115,10 @@ def _no_compiler() -> str | None:
     return None
 
 
-def compile_wanted(algo: DictConfig) -> bool:
+def compile_wanted(algo: AlgoConfig) -> bool:
     """``algo.compile``, unless torch.compile cannot build on this machine: then the updates run
     eager (the same losses, only slower) and a warning says how to get the compiled ones."""
-    if not bool(algo.get("compile", False)):
+    if not bool(algo.compile):
         return False
     reason = _no_compiler()
     if reason is not None:
@@ -165,18 +184,18 @@ class PPOAgent:
     #: the critic can run the actor's trainable encoder (fm.critic's default with a shared encoder)
     critic_shares_encoder = True
 
-    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int,
-                 representation=None):
-        self.cfg = cfg
+    def __init__(self, cfg: PPOConfig | DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str,
+                 critic_dim: int, representation=None):
+        self.cfg = cfg = algo_config(cfg)
         rep = representation
         prefix = rep.prefix if rep is not None else ()
         self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes, prefix=prefix)
         self.critic = make_value(critic_key, critic_dim, cfg.hidden_sizes,
                                  prefix=prefix if rep is not None and rep.shared_with_critic else ())
-        self.loss = instantiate(cfg.loss)(actor_network=self.actor, critic_network=self.critic)
-        self.gae = instantiate(cfg.gae)(value_network=self.critic)
+        self.loss = cfg.loss(actor_network=self.actor, critic_network=self.critic)
+        self.gae = cfg.gae(value_network=self.critic)
         self.representation, self.aux = rep, None if rep is None else rep.aux
-        self.optimizer = instantiate(cfg.optimizer)(_unique(self.loss.parameters(), () if self.aux is None else self.aux.parameters()))
+        self.optimizer = cfg.optimizer(_unique(self.loss.parameters(), () if self.aux is None else self.aux.parameters()))
         # cached: walking the module tree for clip_grad_norm_ at every minibatch costs
         self._params = [p for group in self.optimizer.param_groups for p in group["params"]]
         self._loss = _compiled(self.loss, compile_wanted(cfg))
@@ -262,9 +281,9 @@ class SACAgent:
     #: the loss runs its Q networks as one vmapped ensemble with target copies: no shared encoder
     critic_shares_encoder = False
 
-    def __init__(self, cfg: DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str, critic_dim: int,
-                 representation=None, relabel: GoalRelabel | None = None):
-        self.cfg = cfg
+    def __init__(self, cfg: SACConfig | DictConfig, action_spec, obs_key: str, obs_dim: int, critic_key: str,
+                 critic_dim: int, representation=None, relabel: GoalRelabel | None = None):
+        self.cfg = cfg = algo_config(cfg)
         act_dim = action_spec.shape[-1]
         rep = representation
         if rep is not None and rep.shared_with_critic:
@@ -274,18 +293,14 @@ class SACAgent:
                              f"(the Q networks read the state), or use a PPO algo to share it with the critic")
         self.actor = make_actor(obs_key, obs_dim, action_spec, cfg.hidden_sizes, prefix=rep.prefix if rep is not None else ())
         self.representation, self.aux = rep, None if rep is None else rep.aux
-        critic = cfg.get("critic") or {}
-        renorm = critic.get("batch_renorm")
         self.qvalue = make_qvalue(critic_key, critic_dim, act_dim, cfg.hidden_sizes,
-                                  out_features=int(critic.get("out_features", 1)),
-                                  batch_renorm=None if renorm is None else OmegaConf.to_container(renorm, resolve=True))
+                                  out_features=int(cfg.critic.out_features), batch_renorm=cfg.critic.batch_renorm)
         # one hand's spec: torchrl's target_entropy="auto" is -prod(action_spec.shape), which for a
         # batched env's [num_envs, k] spec counts the hands too (-224 for 32 hands of 7 synergies)
-        self.loss = instantiate(cfg.loss)(actor_network=self.actor, qvalue_network=self.qvalue,
-                                          action_spec=hand_action_spec(action_spec))
+        self.loss = cfg.loss(actor_network=self.actor, qvalue_network=self.qvalue, action_spec=hand_action_spec(action_spec))
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
-        self.target_update = instantiate(cfg.target_update)(self.loss) if cfg.get("target_update") else None
-        make_opt = instantiate(cfg.optimizer)
+        self.target_update = cfg.target_update(self.loss) if cfg.target_update is not None else None
+        make_opt = cfg.optimizer
         self.optimizer_actor = make_opt(_unique(self.loss.actor_network_params.flatten_keys().values(),
                                                 () if self.aux is None else self.aux.parameters()))
         self.optimizer_critic = make_opt(list(self.loss.qvalue_network_params.flatten_keys().values()))
@@ -306,7 +321,7 @@ class SACAgent:
         else:  # hindsight relabelling (training/her.py): the goal, its reward terms and boundaries are kept too
             self._keys = list(dict.fromkeys([*self._keys, *relabel.stored_keys()]))
             self.buffer = HandHERReplayBuffer(relabel, size=her_buffer_size(cfg.buffer_size, cfg.frames_per_batch),
-                                              batch_size=cfg.batch_size, strategy=cfg.her, her_ratio=cfg.get("her_ratio", 0.8))
+                                              batch_size=cfg.batch_size, strategy=cfg.her, her_ratio=cfg.her_ratio)
         self.guard = UpdateGuard()
 
     @property
@@ -376,9 +391,11 @@ class TQCAgent(SACAgent):
     quantiles of the return; the target drops the top ``top_quantiles_to_drop_per_net`` per network
     of the pooled atoms, which controls the overestimation that SAC's min over two networks does."""
 
-    def __init__(self, cfg: DictConfig, *args, **kwargs):
-        quantiles = int((cfg.get("critic") or {}).get("out_features", 1))
-        nets, drop = int(cfg.loss.num_qvalue_nets), int(cfg.loss.top_quantiles_to_drop_per_net)
+    def __init__(self, cfg: TQCConfig | DictConfig, *args, **kwargs):
+        cfg = algo_config(cfg)
+        quantiles = int(cfg.critic.out_features)
+        nets = int(loss_option(cfg.loss, "num_qvalue_nets"))
+        drop = int(loss_option(cfg.loss, "top_quantiles_to_drop_per_net"))
         if not 0 <= drop < quantiles:
             raise UserError(f"algo.loss.top_quantiles_to_drop_per_net={drop} with algo.critic.out_features={quantiles}: "
                             f"drop fewer quantiles than each of the {nets} critics gives (TQC's default: 2 of 25)")
@@ -391,11 +408,12 @@ class CrossQAgent(SACAgent):
     forward pass. The renormalization is :class:`~torchhand.models.CappedBatchRenorm1d` (TorchRL's
     with its warm-up counter fixed)."""
 
-    def __init__(self, cfg: DictConfig, *args, **kwargs):
-        if cfg.get("target_update"):
+    def __init__(self, cfg: CrossQConfig | DictConfig, *args, **kwargs):
+        cfg = algo_config(cfg)
+        if cfg.target_update is not None:
             raise UserError("algo.target_update: CrossQ has no target networks (the critic's batch renormalization "
                             "replaces them); set algo.target_update=null")
-        if (cfg.get("critic") or {}).get("batch_renorm") is None:
+        if cfg.critic.batch_renorm is None:
             raise UserError("algo.critic.batch_renorm=null: CrossQ needs its critics normalized (without it the Q "
                             "targets are the live networks' and diverge); give e.g. {momentum: 0.01, warmup_steps: 100000}")
         super().__init__(cfg, *args, **kwargs)
@@ -404,21 +422,14 @@ class CrossQAgent(SACAgent):
 AGENTS = {"ppo": PPOAgent, "sac": SACAgent, "tqc": TQCAgent, "crossq": CrossQAgent}
 
 
-def agent_kind(algo: DictConfig) -> str:
-    """Which agent an algo config trains: its ``agent`` key (``algo=ppo_tuned`` is a PPO agent with
-    other hyperparameters), else its ``name``; a clear error for neither."""
-    kind = algo.get("agent", algo.name)
-    if kind not in AGENTS:
-        raise ValueError(f"unknown algo {algo.name!r}; choose one of: {', '.join(map(repr, AGENTS))} (or a config "
-                         f"in conf/algo/ whose agent: is one of them)")
-    return kind
-
-
-def make_agent(cfg: DictConfig, env, obs_key: str, critic_key: str | None = None, representation=None):
-    """The agent ``cfg.algo`` names for ``env``'s action; the actor reads ``obs_key``, the critic
-    ``critic_key`` (default: the same). ``representation`` (training/representation.py): a
-    trainable encoder that writes ``obs_key`` itself, run first by the actor (and the critic)."""
-    kind = agent_kind(cfg.algo)
+def make_agent(cfg: DictConfig | AlgoConfig, env, obs_key: str, critic_key: str | None = None, representation=None):
+    """The agent for ``env``'s action that ``cfg`` names: a run's config (its ``algo`` group), or
+    typed settings (``PPOConfig(...)``, ``SACConfig(...)``, built without Hydra). The actor reads
+    ``obs_key``, the critic ``critic_key`` (default: the same). ``representation``
+    (training/representation.py): a trainable encoder that writes ``obs_key`` itself, run first by
+    the actor (and the critic)."""
+    algo = algo_config(cfg.algo if isinstance(cfg, DictConfig) and "algo" in cfg else cfg)
+    kind = agent_kind(algo)
     critic_key = critic_key or obs_key
 
     def width(key):
@@ -427,13 +438,10 @@ def make_agent(cfg: DictConfig, env, obs_key: str, critic_key: str | None = None
         return int(env.observation_spec[key].shape[-1])
 
     extra = {}
-    if cfg.algo.get("her"):
-        if not AGENTS[kind].keeps_replay:
-            raise UserError(f"algo.her={cfg.algo.her} with algo={cfg.algo.name}: hindsight relabelling needs a replay buffer; "
-                            f"use algo=sac, algo=tqc or algo=crossq")
+    if getattr(algo, "her", None):  # the off-policy settings only (algo_config refuses it for PPO)
         if obs_key != keys.STATE or critic_key != keys.STATE or representation is not None:
             raise UserError(f"algo.her with fm=on: the networks read {obs_key!r}, whose goal part relabelling does not "
                             f"rebuild (it rebuilds 'state'); train with fm=off, or algo.her=null")
         extra["relabel"] = GoalRelabel(env)
-    return AGENTS[kind](cfg.algo, env.action_spec, obs_key, width(obs_key), critic_key, width(critic_key),
+    return AGENTS[kind](algo, env.action_spec, obs_key, width(obs_key), critic_key, width(critic_key),
                         representation=representation, **extra)
