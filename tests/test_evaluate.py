@@ -91,7 +91,7 @@ def test_the_evaluation_env_keeps_the_training_normalization_frozen():
     from hydra import compose, initialize_config_dir
 
     from torchhand.training.envs import env_from_cfg, obs_norm_of
-    from torchhand.training.policy import eval_env
+    from torchhand.training.evaluate import eval_env
 
     from conftest import state_tensors as flat
 
@@ -126,7 +126,7 @@ def test_the_random_baseline_is_seeded_per_run(monkeypatch):
     sweep get two random baselines (one shared action stream gave 0.00847 off the palm twice)."""
     from omegaconf import OmegaConf
 
-    from torchhand.training import policy as loading
+    from torchhand.training import evaluate as loading
 
     seen = []
     monkeypatch.setattr(loading, "eval_env", lambda cfg, train_env, **kw: None)

@@ -82,3 +82,10 @@ def test_names_that_moved_still_work_with_a_warning():
     import torchhand.data
 
     assert torchhand.data.collect_from_cfg.__wrapped__ is collect_from_cfg
+    from torchhand.training import evaluate
+
+    with pytest.warns(FutureWarning, match="moved to torchhand.training.evaluate.evaluate_checkpoint"):
+        from torchhand.training.policy import evaluate_checkpoint
+    assert evaluate_checkpoint is evaluate.evaluate_checkpoint
+    with pytest.raises(ImportError, match="nothing_here"):
+        from torchhand.training.policy import nothing_here  # noqa: F401

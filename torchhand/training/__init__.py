@@ -3,8 +3,8 @@
 from torchhand.training.agents import make_agent
 from torchhand.training.algo_config import CriticSettings, CrossQConfig, PPOConfig, SACConfig, TQCConfig, algo_config
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
-from torchhand.training.evaluate import evaluate_policy
-from torchhand.training.policy import evaluate_checkpoint, evaluate_run, load_policy
+from torchhand.training.evaluate import evaluate_checkpoint, evaluate_policy, evaluate_run
+from torchhand.training.policy import load_policy
 from torchhand.training.train import train
 
 __all__ = ["CriticSettings", "CrossQConfig", "PPOConfig", "SACConfig", "TQCConfig", "algo_config", "check_compatible",

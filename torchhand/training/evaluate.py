@@ -1,4 +1,6 @@
-"""Evaluation in the format of thesis Table 4.4: key metric and episode reward, trained vs random."""
+"""Evaluation, in one place: in the format of thesis Table 4.4 (key metric and episode reward,
+trained vs random), of a policy on an env, of a training run on a fresh env (the run's obs
+normalization frozen in), and of a checkpoint into its run's ``eval.json``."""
 
 from __future__ import annotations
 
@@ -8,13 +10,18 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import torch
+from omegaconf import OmegaConf
 from torchrl.envs import StepCounter
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from torchhand import keys
 from torchhand.atomic import write_json_atomic
+from torchhand.errors import UserError
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS, TaskAttribute
+from torchhand.training.checkpoint import run_dir_of
+from torchhand.training.envs import env_from_cfg, obs_norm_of
+from torchhand.training.policy import EVAL_SEED_OFFSET, _eval_batch, load_policy
 
 #: task name -> what its key metric means per episode
 METRIC_NAMES: Mapping[str, str] = TaskAttribute("metric_name")
@@ -164,3 +171,69 @@ def _numbers(obj):
             yield from _numbers(v)
     elif isinstance(obj, (int, float)) and not isinstance(obj, bool):
         yield float(obj)
+
+
+def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None = None):
+    """A fresh env, seeded apart from training, with the training obs normalization frozen in:
+    unbatched (``episodes=None``, videos) or a batch of ``min(episodes, env.num_envs)`` hands."""
+    batch = _eval_batch(cfg, episodes)
+    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=batch > 1, num_envs=batch)
+    norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
+    if norm is not None and train_norm is not None:
+        norm.load_state_dict(train_norm.state_dict())
+        norm.freeze()
+    return env
+
+
+def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
+    """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
+    # the random policy's actions are seeded per run too (the run's evaluation seed): with one
+    # action stream for every run, a sweep's random baselines differed only through the starts
+    seed = int(cfg.seed) + EVAL_SEED_OFFSET
+    return trained_vs_random(eval_env(cfg, train_env, object=object, episodes=episodes), policy, episodes, cfg.task.name,
+                             random_seed=seed)
+
+
+class EvaluationExists(UserError):
+    """``eval.json`` already holds an evaluation that this one would replace (another episode count)."""
+
+
+def _refuse_to_replace(path: Path, object: str, episodes: int) -> None:
+    # A run's eval.json is its result (the experiment reports read it): a quick look at the policy
+    # (episodes=32) must not silently replace a 1000-episode evaluation.
+    try:
+        held = json.loads(path.read_text())["results"][object]["trained"]["episodes"]
+    except (FileNotFoundError, KeyError, TypeError, json.JSONDecodeError):
+        return
+    if int(held) != int(episodes):
+        raise EvaluationExists(
+            f"{path} already holds a {held}-episode evaluation on {object}; this one is {episodes} episodes. "
+            f"Pass out=PATH to write it elsewhere, or overwrite=true to replace it")
+
+
+def evaluate_checkpoint(
+    checkpoint: str | Path, *, object: str | None = None, episodes: int = 100, seed: int = 0, out: str | Path | None = None,
+    random: bool = True, overwrite: bool = False,
+) -> dict:
+    """Evaluate a checkpoint's policy (and, with ``random=True``, a random one) on ``object``
+    (default: its own).
+
+    Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
+    ``results[object]``; evaluations of other objects in that file are kept. An evaluation of the
+    same object with another number of episodes already there (a run's 1000-episode result, say) is
+    not replaced unless ``overwrite``: a :class:`EvaluationExists` says so before an episode runs.
+    """
+    env, policy, payload = load_policy(checkpoint, object=object, seed=seed, episodes=episodes)
+    cfg = OmegaConf.create(payload["meta"]["config"])
+    object = object or cfg.object.name
+    path = Path(out) if out else run_dir_of(checkpoint) / "eval.json"
+    if not overwrite:
+        _refuse_to_replace(path, object, episodes)
+    results = trained_vs_random(env, policy, episodes, cfg.task.name, random_seed=seed) if random else {
+        "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
+    write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"],
+               trained_with=payload["meta"].get("provenance"))
+    print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")
+    print(format_table(cfg.task.name, results))
+    print(f"\nwritten {path}")
+    return results

@@ -1,11 +1,11 @@
-"""A checkpoint's policy: loading it into an agent and an env, the evaluation env, evaluating a
-checkpoint. Its own module so that the training loop, ``recipes.collect`` and ``recipes.render``
-all import it and nothing imports the training loop back.
+"""A checkpoint's policy: loading it into an agent and into the env it was trained for. Its own
+module so that the training loop, evaluation, ``recipes.collect`` and ``recipes.render`` all import
+it and nothing imports the training loop back. Evaluation (of a run, of a checkpoint) is
+:mod:`torchhand.training.evaluate`'s.
 """
 
 from __future__ import annotations
 
-import json
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,9 +14,8 @@ from omegaconf import OmegaConf
 
 from torchhand.errors import UserError, named
 from torchhand.training.agents import make_agent
-from torchhand.training.checkpoint import CheckpointMismatch, check_compatible, load_checkpoint, run_dir_of
+from torchhand.training.checkpoint import CheckpointMismatch, check_compatible, load_checkpoint
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
-from torchhand.training.evaluate import evaluate_policy, format_table, trained_vs_random, write_eval
 from torchhand.training.representation import make_representation
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
@@ -58,27 +57,6 @@ def load_policy_into(payload: dict, agent, env, *, with_optimizers: bool) -> Non
             opt.load_state_dict(payload["optimizers"][name])
             for group, lr in zip(opt.param_groups, rates):
                 group["lr"] = lr
-
-
-def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None = None):
-    """A fresh env, seeded apart from training, with the training obs normalization frozen in:
-    unbatched (``episodes=None``, videos) or a batch of ``min(episodes, env.num_envs)`` hands."""
-    batch = _eval_batch(cfg, episodes)
-    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=batch > 1, num_envs=batch)
-    norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
-    if norm is not None and train_norm is not None:
-        norm.load_state_dict(train_norm.state_dict())
-        norm.freeze()
-    return env
-
-
-def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
-    """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
-    # the random policy's actions are seeded per run too (the run's evaluation seed): with one
-    # action stream for every run, a sweep's random baselines differed only through the starts
-    seed = int(cfg.seed) + EVAL_SEED_OFFSET
-    return trained_vs_random(eval_env(cfg, train_env, object=object, episodes=episodes), policy, episodes, cfg.task.name,
-                             random_seed=seed)
 
 
 def _eval_batch(cfg, episodes: int | None) -> int:
@@ -160,46 +138,15 @@ def load(checkpoint: str | Path, *, object: str | None = None, seed: int = 0, nu
     return LoadedPolicy(policy=policy, env=env, meta=payload["meta"], payload=payload)
 
 
-class EvaluationExists(UserError):
-    """``eval.json`` already holds an evaluation that this one would replace (another episode count)."""
+#: moved to torchhand.training.evaluate (the one home for evaluation); importable here as before
+_MOVED = ("eval_env", "evaluate_run", "evaluate_checkpoint", "EvaluationExists")
 
 
-def _refuse_to_replace(path: Path, object: str, episodes: int) -> None:
-    # A run's eval.json is its result (the experiment reports read it): a quick look at the policy
-    # (episodes=32) must not silently replace a 1000-episode evaluation.
-    try:
-        held = json.loads(path.read_text())["results"][object]["trained"]["episodes"]
-    except (FileNotFoundError, KeyError, TypeError, json.JSONDecodeError):
-        return
-    if int(held) != int(episodes):
-        raise EvaluationExists(
-            f"{path} already holds a {held}-episode evaluation on {object}; this one is {episodes} episodes. "
-            f"Pass out=PATH to write it elsewhere, or overwrite=true to replace it")
+def __getattr__(name):
+    if name in _MOVED:
+        warnings.warn(f"torchhand.training.policy.{name} moved to torchhand.training.evaluate.{name}", FutureWarning,
+                      stacklevel=2)
+        from torchhand.training import evaluate  # evaluate imports this module: resolved at use, not at import
 
-
-def evaluate_checkpoint(
-    checkpoint: str | Path, *, object: str | None = None, episodes: int = 100, seed: int = 0, out: str | Path | None = None,
-    random: bool = True, overwrite: bool = False,
-) -> dict:
-    """Evaluate a checkpoint's policy (and, with ``random=True``, a random one) on ``object``
-    (default: its own).
-
-    Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
-    ``results[object]``; evaluations of other objects in that file are kept. An evaluation of the
-    same object with another number of episodes already there (a run's 1000-episode result, say) is
-    not replaced unless ``overwrite``: a :class:`EvaluationExists` says so before an episode runs.
-    """
-    env, policy, payload = load_policy(checkpoint, object=object, seed=seed, episodes=episodes)
-    cfg = OmegaConf.create(payload["meta"]["config"])
-    object = object or cfg.object.name
-    path = Path(out) if out else run_dir_of(checkpoint) / "eval.json"
-    if not overwrite:
-        _refuse_to_replace(path, object, episodes)
-    results = trained_vs_random(env, policy, episodes, cfg.task.name, random_seed=seed) if random else {
-        "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
-    write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"],
-               trained_with=payload["meta"].get("provenance"))
-    print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")
-    print(format_table(cfg.task.name, results))
-    print(f"\nwritten {path}")
-    return results
+        return getattr(evaluate, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -32,7 +32,7 @@ from torchhand.training.checkpoint import (
 )
 from torchhand.training.config import fit_budget
 from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
-from torchhand.training.evaluate import evaluate_policy, format_table, write_eval
+from torchhand.training.evaluate import eval_env, evaluate_policy, evaluate_run, format_table, write_eval
 from torchhand.training.health import is_finite_state
 from torchhand.training.hooks import (
     BatchStats,
@@ -51,7 +51,7 @@ from torchhand.training.hooks.stats import batch_stats  # noqa: F401  (its old h
 from torchhand.training.interrupt import GracefulStop
 from torchhand.training.logging import make_run_logger
 from torchhand.training.loop import run_loop
-from torchhand.training.policy import eval_env, evaluate_run, load_policy_into
+from torchhand.training.policy import load_policy_into
 from torchhand.training.representation import make_representation
 from torchhand.training.schema import validate
 from torchhand.transforms import state_layout_of
