@@ -1,6 +1,8 @@
 """algo.compile=true: torch.compile of the loss step gives the same losses and gradients as eager
 on a fixed batch (inductor drawing its random numbers as eager does: ``fallback_random``)."""
 
+import dataclasses
+
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
@@ -83,7 +85,7 @@ def test_compiled_sac_update_steps_as_eager():
     before = {k: v.clone() for k, v in eager.loss.state_dict().items()}
     with inductor.patch(fallback_random=True):
         for agent in (eager, compiled):
-            agent.cfg.init_random_frames, agent.cfg.utd_ratio = 0, 3 / batch.numel()  # exactly 3 steps
+            agent.cfg = dataclasses.replace(agent.cfg, init_random_frames=0, utd_ratio=3 / batch.numel())  # exactly 3 steps
             torch.manual_seed(2)
             agent.update(batch.clone(), progress=0.0)
     moved = 0

@@ -9,6 +9,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from torchhand.training import evaluate as evaluate_module
 from torchhand.training import load_checkpoint
 from torchhand.training import policy as policy_module
 from torchhand.training.envs import env_from_cfg, obs_norm_of
@@ -73,7 +74,7 @@ def test_load_policy_unbatched_and_batched(built_envs):
 def test_evaluate_checkpoint(built_envs, tmp_path):
     """``evaluate_checkpoint`` (``recipes.evaluate``): its trained and random episodes leave the
     statistics as shipped."""
-    policy_module.evaluate_checkpoint(ZOO, episodes=2, out=tmp_path / "eval.json")
+    evaluate_module.evaluate_checkpoint(ZOO, episodes=2, out=tmp_path / "eval.json")
     assert len(built_envs) == 1
     assert_statistics(built_envs[0], shipped_statistics(), "evaluate_checkpoint")
 
@@ -114,7 +115,7 @@ def test_eval_env_of_a_training_run():
     train = env_from_cfg(cfg, seed=0)
     train.rollout(10, break_when_any_done=False)
     expected = state_tensors(obs_norm_of(train).state_dict())
-    env = policy_module.eval_env(cfg, train, episodes=4)
+    env = evaluate_module.eval_env(cfg, train, episodes=4)
     env.rollout(STEPS // 4, break_when_any_done=False)
     assert_statistics(env, expected, "eval_env")
     assert_statistics(train, expected, "eval_env (the training env)")
