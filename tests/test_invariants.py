@@ -236,8 +236,8 @@ def carry_scrambled_task_state(env, td):
     """A task's episode state travels in the tensordict, and the next call reads it from there: the
     scrambled state must be the one the tensordict carries, or the scramble would test nothing."""
     for t in transforms_of(env):
-        if isinstance(t, Task) and t.state.tensors:
-            td.set(keys.TASK_STATE, TensorDict({k: v.clone() for k, v in t.state.tensors.items()}, batch_size=td.batch_size))
+        if isinstance(t, Task):
+            t._store_state(td)  # what the task's own step writes
 
 
 def _snapshot(env):

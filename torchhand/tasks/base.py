@@ -164,7 +164,8 @@ class Task(Transform):
 
     def _store_state(self, tensordict: TensorDictBase) -> None:
         if self.state.tensors:
-            # clones: the next step's in-place-free updates must not reach back into this step's data
+            # copies: the tensordict is the caller's to change in place (a collector's buffers, an
+            # edit by hand), and the state a call without it goes on from must not change with it
             tensordict.set(keys.TASK_STATE, TensorDict({k: v.clone() for k, v in self.state.tensors.items()},
                                                        batch_size=tensordict.batch_size, device=tensordict.device))
 
