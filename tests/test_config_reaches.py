@@ -149,6 +149,8 @@ REACHES: dict[str, Reach | NotEnv] = {
     "fm.critic": NotEnv("which observation the critic reads (policy_keys, agents)"),
     "fm.aux_coeff": NotEnv("the representation loss's weight (training/representation.py)"),
     "fm.target_tau": NotEnv("the self-predictive target encoder's rate (objectives/representation.py)"),
+    "fm.encoder_lr": NotEnv("the trainable encoder's learning rate (its optimizer group: training/agents.py)"),
+    "fm.encoder_warmup": NotEnv("the encoder's learning-rate warm-up (training/agents.py)"),
 }
 
 KEYS = config_keys()

@@ -93,6 +93,56 @@ def test_gradients_reach_the_encoder_only_when_it_trains(mode):
         assert all(not torch.equal(b, p) for b, p in zip(own_before, own)), mode
 
 
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_the_encoder_learns_at_its_own_rate_after_its_warm_up(algo):
+    """``fm.encoder_lr`` and ``fm.encoder_warmup``: the encoder (and its loss) are the optimizer's
+    last group, at their own rate times the warm-up's share of the frames; the rest keeps the
+    agent's rate. During the warm-up's first frames (rate 0) an update moves the head, not the
+    encoder; once warmed up both move."""
+    sizes = (["algo.frames_per_batch=64", "algo.minibatch_size=32", "algo.epochs=1", "algo.anneal_lr=false"] if algo == "ppo"
+             else ["algo.batch_size=16", "algo.init_random_frames=0", "algo.utd_ratio=0.1"])
+    cfg, env, rep, agent = _agent("task=lift", "object=egg", "fm=on", "fm.mode=auxiliary", f"algo={algo}",
+                                  "fm.encoder_lr=1e-4", "fm.encoder_warmup=1000", *sizes)
+    opt = agent.optimizer if algo == "ppo" else agent.optimizer_actor
+    encoder = {id(p) for p in rep.parameters()}
+    assert len(opt.param_groups) == 2
+    assert {id(p) for p in opt.param_groups[-1]["params"]} == encoder
+    assert not any(id(p) in encoder for p in opt.param_groups[0]["params"])
+    head = [p for p in agent.actor.parameters() if id(p) not in encoder]
+    with torch.no_grad():
+        batch = env.rollout(32, agent.actor, break_when_any_done=False)
+    lrs = []
+    for frames in (0, 250, 5000):
+        enc_before, head_before = ([p.detach().clone() for p in ps] for ps in (rep.bottleneck.parameters(), head))
+        agent.update(batch.clone(), progress=0.0, frames=frames)
+        lrs.append([g["lr"] for g in opt.param_groups])
+        moved = lambda before, now: any(not torch.equal(b, p) for b, p in zip(before, now))  # noqa: E731
+        assert moved(head_before, head), frames
+        assert moved(enc_before, rep.bottleneck.parameters()) == (frames > 0), frames
+    base = float(cfg.algo.optimizer.lr)
+    assert lrs == [[base, 0.0], [base, pytest.approx(0.25e-4)], [base, pytest.approx(1e-4)]]
+
+
+def test_ppo_anneals_the_encoders_rate_with_the_rest():
+    _, env, rep, agent = _agent("task=lift", "object=egg", "fm=on", "fm.mode=finetune", "fm.encoder_lr=1e-5",
+                                "algo.frames_per_batch=64", "algo.minibatch_size=32", "algo.epochs=1")
+    with torch.no_grad():
+        batch = env.rollout(32, agent.actor, break_when_any_done=False)
+    agent.update(batch, progress=0.5, frames=64)
+    assert [g["lr"] for g in agent.optimizer.param_groups] == [pytest.approx(1.5e-4), pytest.approx(0.5e-5)]
+
+
+def test_without_an_encoder_rate_the_optimizer_keeps_one_group():
+    """The defaults build the optimizer as before (one group), so checkpoints written before the
+    option load; a bad rate or warm-up is refused naming the key."""
+    _, _, rep, agent = _agent("task=lift", "object=egg", "fm=on", "fm.mode=auxiliary")
+    assert not rep.own_lr and len(agent.optimizer.param_groups) == 1
+    with pytest.raises(ConfigError, match="fm.encoder_lr"):
+        validate(_compose("fm=on", "fm.mode=auxiliary", "fm.encoder_lr=-1"))
+    with pytest.raises(ConfigError, match="fm.encoder_warmup"):
+        validate(_compose("fm=on", "fm.mode=auxiliary", "fm.encoder_warmup=-5"))
+
+
 def test_auxiliary_and_self_predictive_share_the_encoder_with_the_critic():
     for mode in ("auxiliary", "self_predictive"):
         _, _, rep, agent = _agent("task=lift", "object=egg", "fm=on", f"fm.mode={mode}")

@@ -64,6 +64,29 @@ def test_a_tilt_is_the_rotation_off_the_axis(task):
     assert rates["tilt"] == pytest.approx(0.5, abs=1e-3) and rates["turn_rate"] == pytest.approx(0.0, abs=1e-4)
 
 
+def _off_axis(task, after, goal, moved=False):
+    terms = task.goal_terms(after, after, goal, dropped=torch.tensor([False]), moved=torch.tensor([moved]))
+    return float(terms["off_axis"])
+
+
+def test_off_axis_is_the_tilt_between_the_object_and_its_goal_not_the_turn_about_the_axis(task):
+    """A goal only turned about z from the object is 0 off the axis however far the turn; a goal
+    tilted 10 degrees about x (or y) from it is 10 degrees off, with or without a turn about z on
+    top; 0 where the object was moved (a drop, a physics restart)."""
+    obj = quat_mul(quat_from_axis_angle("x", torch.tensor(0.3)), _z(0.4))  # any orientation
+    assert _off_axis(task, obj, quat_mul(_z(2.5), obj)) == pytest.approx(0.0, abs=1e-3)
+    tilt = math.radians(10)
+    for axis in ("x", "y"):
+        tilted = quat_mul(quat_from_axis_angle(axis, torch.tensor(tilt)), obj)
+        assert _off_axis(task, obj, tilted) == pytest.approx(tilt, abs=1e-4)
+        assert _off_axis(task, obj, quat_mul(_z(-1.2), tilted)) == pytest.approx(tilt, abs=1e-4)
+    assert _off_axis(task, obj, quat_mul(quat_from_axis_angle("x", torch.tensor(tilt)), obj), moved=True) == 0.0
+    # about x the roles swap: a turn about x is on the axis, a tilt about z is off it
+    task_x = RotateTask(hand_model("cube"), axis="x")
+    assert _off_axis(task_x, obj, quat_mul(quat_from_axis_angle("x", torch.tensor(2.0)), obj)) == pytest.approx(0.0, abs=1e-3)
+    assert _off_axis(task_x, obj, quat_mul(_z(tilt), obj)) == pytest.approx(tilt, abs=1e-4)
+
+
 def test_the_spin_direction_flips_the_spin():
     task = RotateTask(hand_model("cube"), axis="z", spin_direction=-1)
     start = _z(0.0)
@@ -79,7 +102,7 @@ def test_in_an_env_the_terms_follow_the_object_and_the_applied_targets():
     measure the same turn; progress is the geodesic angle, the rate its twist about z, equal for a
     turn about z and close for small tilts), ``action_rate`` the squared change of the 20 targets
     the physics received, and the weights reach the reward."""
-    weights = {"turn_rate": 1.0, "spin": 0.5, "tilt": -0.1, "action_rate": -0.01}
+    weights = {"turn_rate": 1.0, "spin": 0.5, "tilt": -0.1, "off_axis": -0.2, "action_rate": -0.01}
     env = make_env("rotate", "cube", num_envs=4, seed=0, weights=weights)
     torch.manual_seed(0)  # the random actions come from torch's global generator: the same ones in any test order
     td = env.rollout(12)

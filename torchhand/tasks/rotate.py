@@ -45,6 +45,11 @@ class RotateTask(Task):
       rad/s, with no goal: a one-way spinner reaches every goal in turn;
     - ``tilt``: the rotation off ``axis`` (the swing of the step's rotation), rad/s, >= 0: a
       penalty with a negative weight;
+    - ``off_axis``: how far the object is off the goal's axis, rad, >= 0: the swing of the rotation
+      still to do (``goal * conj(q)`` less its twist about ``axis``). Not a rate: the tilt a spinning
+      policy accumulates since its goal was drawn, which no turn about ``axis`` removes and which
+      keeps every later goal out of ``tolerance`` (geodesic) however far the object turns. A
+      penalty with a negative weight, recomputed for a relabelled goal;
     - ``action_rate``: the squared change of the 20 actuator targets over the step: a penalty;
     - ``pose``: the squared distance (rad^2, summed over the 24 joints) of the hand's joint angles
       from those it started the episode with: a penalty (HORA's, which makes the hand break and
@@ -62,7 +67,7 @@ class RotateTask(Task):
     only (``task.train_options``); evaluation keeps the thesis's 1000-step episodes.
 
     Terms: ``key_orientation`` (count), ``goal`` (0/1), ``drop``, ``progress`` (rad), ``turn_rate``,
-    ``spin``, ``tilt`` (rad/s), ``action_rate``, ``pose`` (rad^2). Metric: :data:`~torchhand.keys.N_GOALS`.
+    ``spin``, ``tilt`` (rad/s), ``off_axis`` (rad), ``action_rate``, ``pose`` (rad^2). Metric: :data:`~torchhand.keys.N_GOALS`.
 
     Examples:
         >>> from torchhand.envs import hand_model
@@ -79,12 +84,12 @@ class RotateTask(Task):
     thesis_cube = 0.23
     total_frames = 800_000  # Table 4.3
     default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0, "progress": 0.0,
-                       "turn_rate": 0.0, "spin": 0.0, "tilt": 0.0, "action_rate": 0.0, "pose": 0.0}
+                       "turn_rate": 0.0, "spin": 0.0, "tilt": 0.0, "off_axis": 0.0, "action_rate": 0.0, "pose": 0.0}
     schedulable = ("max_turn", "tolerance")
     #: the terms that depend on the goal and that :meth:`goal_terms` recomputes for another one
     #: (hindsight relabelling); ``key_orientation`` depends on the keys drawn with the goal too,
     #: which no later state tells, so relabelling needs its weight at 0
-    relabel_terms = ("goal", "progress", "turn_rate")
+    relabel_terms = ("goal", "progress", "turn_rate", "off_axis")
     env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000}
 
     def __init__(
@@ -224,12 +229,18 @@ class RotateTask(Task):
                    moved: torch.Tensor, rates: dict | None = None) -> dict[str, torch.Tensor]:
         """The terms that depend on the goal (:attr:`relabel_terms`), for a step from orientation
         ``before`` to ``after`` [..., 4] under ``goal``: ``goal`` (reached within ``tolerance``, not
-        on a drop), ``progress`` (the angle closed) and ``turn_rate``. A pure function of its
-        inputs, so that hindsight relabelling (``algo.her``) recomputes them for another goal."""
+        on a drop), ``progress`` (the angle closed), ``turn_rate`` and ``off_axis`` (the swing of the
+        rotation from ``after`` to ``goal``; 0 where ``moved``: the object was put, not tilted). A
+        pure function of its inputs, so that hindsight relabelling (``algo.her``) recomputes them for
+        another goal."""
         to_goal = quat_angle(after, goal).unsqueeze(-1)
-        progress = torch.where(moved, torch.zeros_like(to_goal), quat_angle(before, goal).unsqueeze(-1) - to_goal)
+        zero = torch.zeros_like(to_goal)
+        progress = torch.where(moved, zero, quat_angle(before, goal).unsqueeze(-1) - to_goal)
         turn = (rates if rates is not None else self._rates(before, after, goal, moved))["turn_rate"]
-        return {"goal": ((to_goal < self.tolerance) & ~dropped).float(), "progress": progress, "turn_rate": turn}
+        rest = quat_mul(goal, quat_conj(after))  # world-frame rotation still to do
+        swing = quat_angle(rest, quat_from_axis_angle(self.axis, twist_angle(rest, self.axis))).unsqueeze(-1)
+        return {"goal": ((to_goal < self.tolerance) & ~dropped).float(), "progress": progress, "turn_rate": turn,
+                "off_axis": torch.where(moved, zero, swing)}
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         next_tensordict = super()._step(tensordict, next_tensordict)

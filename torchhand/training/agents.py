@@ -89,6 +89,17 @@ def _unique(*groups) -> list[torch.nn.Parameter]:
     return out
 
 
+def _set_lrs(optimizer: torch.optim.Optimizer, base: list[float], representation, frames: int | None,
+             factor: float = 1.0) -> None:
+    """Every parameter group's rate at ``factor`` (an annealing's) times its rate from the config
+    (``base``, read when the optimizer was built: a resumed run's config wins over the saved
+    rates), the encoder's group (:meth:`~torchhand.training.representation.Representation.param_groups`:
+    the last one) also at its warm-up's factor for ``frames``."""
+    own = representation is not None and representation.own_lr
+    for i, (group, lr) in enumerate(zip(optimizer.param_groups, base)):
+        group["lr"] = lr * factor * (representation.lr_scale(frames) if own and i == len(base) - 1 else 1.0)
+
+
 def _replay_keys(loss, aux, *extra) -> list:
     """What the losses read of a transition, the only keys a replay buffer stores: a collector
     batch holds ~50 leaves (every observation, info and reward term, at t and t+1), the SAC loss
@@ -195,7 +206,9 @@ class PPOAgent:
         self.loss = cfg.loss(actor_network=self.actor, critic_network=self.critic)
         self.gae = cfg.gae(value_network=self.critic)
         self.representation, self.aux = rep, None if rep is None else rep.aux
-        self.optimizer = cfg.optimizer(_unique(self.loss.parameters(), () if self.aux is None else self.aux.parameters()))
+        params = _unique(self.loss.parameters(), () if self.aux is None else self.aux.parameters())
+        self.optimizer = cfg.optimizer(params if rep is None else rep.param_groups(params))
+        self._base_lrs = [group["lr"] for group in self.optimizer.param_groups]
         # cached: walking the module tree for clip_grad_norm_ at every minibatch costs
         self._params = [p for group in self.optimizer.param_groups for p in group["params"]]
         self._loss = _compiled(self.loss, compile_wanted(cfg))
@@ -224,9 +237,9 @@ class PPOAgent:
             self.gae(batch)
         self.buffer.empty()
         self.buffer.extend(batch.select(*self._keys).reshape(-1))
-        if self.cfg.anneal_lr:
-            for group in self.optimizer.param_groups:
-                group["lr"] = self.lr * max(1.0 - progress, 0.0)
+        if self.cfg.anneal_lr or (self.representation is not None and self.representation.own_lr):
+            _set_lrs(self.optimizer, self._base_lrs, self.representation, frames,
+                     max(1.0 - progress, 0.0) if self.cfg.anneal_lr else 1.0)
         n_minibatches = max(1, math.ceil(batch.numel() / self.cfg.minibatch_size))
         sums = _Stats()
         skipped = 0
@@ -301,8 +314,9 @@ class SACAgent:
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
         self.target_update = cfg.target_update(self.loss) if cfg.target_update is not None else None
         make_opt = cfg.optimizer
-        self.optimizer_actor = make_opt(_unique(self.loss.actor_network_params.flatten_keys().values(),
-                                                () if self.aux is None else self.aux.parameters()))
+        actor_params = _unique(self.loss.actor_network_params.flatten_keys().values(), () if self.aux is None else self.aux.parameters())
+        self.optimizer_actor = make_opt(actor_params if rep is None else rep.param_groups(actor_params))
+        self._actor_lrs = [group["lr"] for group in self.optimizer_actor.param_groups]
         self.optimizer_critic = make_opt(list(self.loss.qvalue_network_params.flatten_keys().values()))
         self.optimizer_alpha = make_opt([self.loss.log_alpha])
         compiled = compile_wanted(cfg)
@@ -358,6 +372,8 @@ class SACAgent:
         if seen < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:
             return {}
         n = max(1, int(batch.numel() * self.cfg.utd_ratio))
+        if self.representation is not None and self.representation.own_lr:  # SAC's rates are constant but for this
+            _set_lrs(self.optimizer_actor, self._actor_lrs, self.representation, frames)
         sums = _Stats()
         skipped = 0
         for _ in range(n):

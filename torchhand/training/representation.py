@@ -104,7 +104,13 @@ class _Code(nn.Module):
 class Representation:
     """A trainable encoder and what goes with it: ``prefix`` (the modules the actor runs before
     its head: the encoder, then for ``fm.inputs=latent+state`` the concatenation), ``width`` (what
-    the head reads), ``shared_with_critic``, and ``aux`` (the representation loss, or ``None``)."""
+    the head reads), ``shared_with_critic``, and ``aux`` (the representation loss, or ``None``).
+
+    ``lr`` (``fm.encoder_lr``; ``None``: the agent's) and ``warmup_frames`` (``fm.encoder_warmup``;
+    0: none) give the encoder and its loss their own learning rate, ramped in linearly from 0 over
+    the first ``warmup_frames`` frames: a pretrained encoder is not torn up by the large, noisy
+    gradients a fresh RL head sends back at the start. With both at their defaults the agent's
+    optimizer holds one parameter group, as it always did (old checkpoints load)."""
 
     mode: str
     key: str
@@ -115,6 +121,43 @@ class Representation:
     fm_id: str
     aux: nn.Module | None = None
     bottleneck: nn.Module | None = field(default=None, repr=False)
+    lr: float | None = None
+    warmup_frames: int = 0
+
+    def __post_init__(self):
+        if self.lr is not None and not self.lr > 0:
+            raise UserError(f"fm.encoder_lr={self.lr}: a learning rate > 0, or null for the agent's")
+        if isinstance(self.warmup_frames, bool) or not isinstance(self.warmup_frames, int) or self.warmup_frames < 0:
+            raise UserError(f"fm.encoder_warmup={self.warmup_frames!r}: frames (an integer >= 0; 0: no warm-up)")
+
+    @property
+    def own_lr(self) -> bool:
+        """Whether the encoder has a learning rate of its own (a second parameter group)."""
+        return self.lr is not None or self.warmup_frames > 0
+
+    def lr_scale(self, frames: int | None) -> float:
+        """The warm-up's factor on the encoder's learning rate after ``frames`` frames (1 without a
+        warm-up, or where the frames are not known).
+
+        Examples:
+            >>> rep = Representation("finetune", "latent", [], 16, False, [], "fm", warmup_frames=1000)
+            >>> rep.lr_scale(0), rep.lr_scale(250), rep.lr_scale(5000)
+            (0.0, 0.25, 1.0)
+        """
+        if self.warmup_frames == 0 or frames is None:
+            return 1.0
+        return min(1.0, max(0, frames) / self.warmup_frames)
+
+    def param_groups(self, params: list[nn.Parameter]) -> list:
+        """``params`` (an agent's, encoder included) as an optimizer's groups: one list as before, or
+        with :attr:`own_lr` the rest and then the encoder's parameters (the last group) with ``lr``
+        (where set; else the optimizer's)."""
+        if not self.own_lr:
+            return params
+        mine = {id(p) for p in self.parameters()}
+        rest, encoder = [p for p in params if id(p) not in mine], [p for p in params if id(p) in mine]
+        group = {"params": encoder, **({} if self.lr is None else {"lr": float(self.lr)})}
+        return [{"params": rest}, group]
 
     def parameters(self) -> list[nn.Parameter]:
         """The encoder's and the representation loss's parameters, each once (in auxiliary mode the
@@ -162,7 +205,9 @@ def make_representation(cfg: DictConfig, env) -> Representation | None:
         aux = SelfPredictiveLoss(bottleneck, layout, latent_dim=encoding.latent_dim, action_dim=int(meta["hparams"]["action_dim"]),
                                  coeff=coeff, tau=float(cfg.fm.get("target_tau", 0.01)))
     return Representation(mode=mode, key=actor_key(cfg), prefix=prefix, width=width, shared_with_critic=fm_critic(cfg) == "latent",
-                          layout=layout, fm_id=encoding.meta.get("id", "module"), aux=aux, bottleneck=bottleneck)
+                          layout=layout, fm_id=encoding.meta.get("id", "module"), aux=aux, bottleneck=bottleneck,
+                          lr=None if cfg.fm.get("encoder_lr") is None else float(cfg.fm.encoder_lr),
+                          warmup_frames=cfg.fm.get("encoder_warmup", 0) or 0)
 
 
 __all__ = ["FM_CRITICS", "FM_INPUTS", "FM_MODES", "Representation", "actor_key", "check_fm", "fm_critic", "fm_inputs",

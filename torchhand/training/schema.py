@@ -174,6 +174,8 @@ RULES: dict[str, Rule] = {
     "fm.inputs": _choice("what the policy reads", FM_INPUTS),
     "fm.aux_coeff": _num("the representation loss's weight", 1.0, 0),
     "fm.target_tau": _num("the target encoder's update rate", 0.01, 0, 1, low_open=True),
+    "fm.encoder_lr": _num("the trainable encoder's learning rate; null: the agent's", 1.0e-4, 0, low_open=True, nullable=True),
+    "fm.encoder_warmup": _int("frames over which the encoder's learning rate rises from 0", 100000, 0),
 }
 
 

@@ -5,3 +5,5 @@ inputs: latent
 critic: null
 aux_coeff: 1.0
 target_tau: 0.01
+encoder_lr: null
+encoder_warmup: 0

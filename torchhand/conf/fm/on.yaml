@@ -7,3 +7,5 @@ critic: null                       # state, latent (the code, as the policy), or
                                    # (state for frozen and finetune; the shared encoder for auxiliary, self_predictive)
 aux_coeff: 1.0                     # weight of the auxiliary / self-predictive loss beside the RL loss
 target_tau: 0.01                   # self_predictive: the target encoder's moving-average rate
+encoder_lr: null                   # finetune/auxiliary/self_predictive: the encoder's own learning rate (null: the agent's)
+encoder_warmup: 0                  # frames over which the encoder's rate rises from 0 (0: none)

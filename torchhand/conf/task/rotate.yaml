@@ -14,8 +14,8 @@ options:
   goal_obs: absolute                # absolute (goal_quat, the thesis) | relative (goal_rel_quat, goal_error) | both
   max_rate: 1.0                     # rad/s: the clip of turn_rate, spin and tilt
   spin_direction: 1                 # spin's direction about the axis: +1 counter-clockwise, -1
-  # progress, turn_rate, spin, tilt, action_rate, pose: not in the thesis, off (docs/tasks.md)
-  weights: {key_orientation: 1.0, goal: 20.0, drop: -10.0, progress: 0.0, turn_rate: 0.0, spin: 0.0, tilt: 0.0, action_rate: 0.0, pose: 0.0}
+  # progress, turn_rate, spin, tilt, off_axis, action_rate, pose: not in the thesis, off (docs/tasks.md)
+  weights: {key_orientation: 1.0, goal: 20.0, drop: -10.0, progress: 0.0, turn_rate: 0.0, spin: 0.0, tilt: 0.0, off_axis: 0.0, action_rate: 0.0, pose: 0.0}
 train_options:                      # the training env only; every evaluation is the thesis's task above
   goal_timeout: null                # steps without a goal before a training episode is truncated (null: none)
   # values ramped linearly over the training frames, e.g. a tilt penalty ramped in and a goal
