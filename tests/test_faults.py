@@ -72,7 +72,7 @@ def test_same_seed_same_config_same_first_evaluation(tmp_path):
 
 def test_unknown_names_on_the_command_line(tmp_path):
     for override, options in [("task=reach", "explore, lift, rotate, stabilize"), ("object=ball", "cube, egg, pen"),
-                              ("synergy=pca", "adhoc, full18, full20, human")]:
+                              ("synergy=pca", "adhoc, adhoc_wrist, full18, full20, human")]:
         out = train_here(tmp_path, override, check=False)
         assert out.returncode == 2  # a user's mistake, before Hydra composes anything
         group = override.split("=")[0]

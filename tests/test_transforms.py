@@ -101,7 +101,7 @@ def test_delta_bad_input():
 def test_synergy_contract(synergy):
     env = TransformedEnv(RecordingEnv(HAND, batch_size=(2,)), SynergyProjection(synergy))
     check_env_specs(env)
-    k = {"adhoc": 7, "human": 6, "full18": 18, "full20": 20}[synergy]
+    k = {"adhoc": 7, "adhoc_wrist": 9, "human": 6, "full18": 18, "full20": 20}[synergy]
     assert env.action_spec.shape == (2, k)
     assert env.reset()[keys.SYNERGY_POS].shape == (2, k)
 
@@ -317,6 +317,25 @@ def test_synergy_without_rest_ctrl_uses_the_offset_alone():
     torch.testing.assert_close(read, z, atol=1e-5, rtol=0)
 
 
+def test_adhoc_wrist_is_adhoc_and_the_wrist_moved_from_its_rest():
+    """adhoc_wrist's first 7 inputs act as adhoc's; its last two move only the wrist actuators,
+    one action unit per unit from the episode's rest control (which, at 0, they keep)."""
+    rest = torch.linspace(-0.4, 0.4, 20)
+    raw_a, env_a = adhoc_env(rest)
+    raw_w = RecordingEnv(HAND, rest_ctrl=rest)
+    env_w = TransformedEnv(raw_w, SynergyProjection("adhoc_wrist"))
+    wrist = [NAMES.index(n) for n in ("robot0:A_WRJ1", "robot0:A_WRJ0")]
+    z = torch.linspace(-0.6, 0.6, 7)
+    env_a.step(env_a.reset().set("action", z))
+    env_w.step(env_w.reset().set("action", torch.cat([z, torch.zeros(2)])))
+    assert torch.allclose(raw_w.received[-1], raw_a.received[-1])
+    assert torch.allclose(raw_w.received[-1][wrist], rest[wrist])
+    env_w.step(env_w.reset().set("action", torch.cat([z, torch.tensor([0.3, -0.2])])))
+    moved = torch.nonzero(raw_w.received[-1] != raw_a.received[-1]).flatten().tolist()
+    assert moved == wrist
+    assert torch.allclose(raw_w.received[-1][wrist], rest[wrist] + torch.tensor([0.3, -0.2]))
+
+
 def test_synergy_width_error_names_both_widths():
     stacked = TransformedEnv(RecordingEnv(HAND), Compose(SynergyProjection("adhoc"), SynergyProjection("human")))
     with pytest.raises(ValueError, match="SynergyProjection maps to 20 actuators but the env below it expects 7-D actions"):
@@ -325,7 +344,7 @@ def test_synergy_width_error_names_both_widths():
 
 def test_synergy_names_and_inputs():
     assert make_synergy("adhoc").name == "adhoc"
-    for name in ("adhoc", "human", "full18", "full20"):
+    for name in ("adhoc", "adhoc_wrist", "human", "full18", "full20"):
         assert make_synergy(name).hold.dtype == torch.bool, name
     human = make_synergy("human", num_synergies=3)
     assert human.name == "human" and human.input_names == ("human_0", "human_1", "human_2")
@@ -334,7 +353,7 @@ def test_synergy_names_and_inputs():
     assert make_synergy("full18", num_synergies=18).num_synergies == 18  # its one allowed k is accepted
     with pytest.raises(ValueError, match="'full18' has exactly 18 inputs"):
         make_synergy("full18", num_synergies=6)
-    with pytest.raises(ValueError, match="choose one of: 'adhoc', 'human', 'full18', 'full20', or pass a k x 20 matrix"):
+    with pytest.raises(ValueError, match="choose one of: 'adhoc', 'adhoc_wrist', 'human', 'full18', 'full20', or pass a k x 20 matrix"):
         make_synergy("pca")
 
 

@@ -5,6 +5,8 @@ A :class:`Synergy` is affine in action units (where [-1, 1] spans each actuator'
 hand held at reset. Built-in sets (thesis section 3.3):
 
 - ``"adhoc"``: Table 3.3, 7 inputs, each moving one group of coupled joints.
+- ``"adhoc_wrist"``: the same 7 and the two wrist actuators (9 inputs; not in the thesis), each a
+  displacement from the wrist's rest control: the hand can level its palm (rotate learning).
 - ``"human"``: ContactPose-derived Shadow Hand eigengrasps (a stand-in for the thesis's
   reference [7], whose matrices were never published), first k components (default 6).
 - ``"full18"``: every finger and thumb actuator, wrist held (Experiment 6's baseline).
@@ -29,7 +31,7 @@ import torch
 
 from torchhand.envs.model import HandModel, hand_model
 
-SYNERGIES = ("adhoc", "human", "full18", "full20")
+SYNERGIES = ("adhoc", "adhoc_wrist", "human", "full18", "full20")
 HUMAN_DEFAULT_K = 6
 HUMAN_FILE = "contactpose_shadow_eigengrasps.json"
 
@@ -97,6 +99,19 @@ def _adhoc(hand: HandModel) -> Synergy:
     return Synergy("adhoc", matrix.float(), offset.float(), hold, tuple(ADHOC_GROUPS))
 
 
+def _adhoc_wrist(hand: HandModel) -> Synergy:
+    """Table 3.3's 7 inputs and then ``A_WRJ1``, ``A_WRJ0``, each one action unit per unit added to
+    the wrist's rest control (the wrist stays held at rest, as in ``adhoc``, while its inputs are 0).
+    Why: the rest wrist tilts the palm ~14 degrees, so an object turned on it turns about the palm's
+    normal, not the world's z, and a goal about z drifts out of tolerance (docs/tasks.md, rotate)."""
+    base = _adhoc(hand)
+    wrist = torch.zeros(hand.nu, len(hand.wrist_index))
+    for col, j in enumerate(hand.wrist_index):
+        wrist[j, col] = 1.0
+    names = tuple(hand.actuator_names[j] for j in hand.wrist_index)
+    return Synergy("adhoc_wrist", torch.cat([base.matrix, wrist], dim=1), base.offset, base.hold, base.input_names + names)
+
+
 def _displacements(name: str, rows: torch.Tensor, num: int | None, default: int, hand: HandModel) -> Synergy:
     """Eigengrasp-like synergies: displacements from the rest posture, scaled (only ever down) so
     that no actuator's target moves more than one action unit per unit of all coordinates
@@ -140,7 +155,7 @@ def make_synergy(synergies: str | torch.Tensor = "adhoc", *, num_synergies: int 
             raise ValueError(
                 f"unknown synergy {synergies!r}; choose one of: {', '.join(map(repr, SYNERGIES))}, or pass a k x {hand.nu} matrix"
             )
-        fixed_k = {"adhoc": len(ADHOC_GROUPS), "full18": hand.nu - len(hand.wrist_index), "full20": hand.nu}
+        fixed_k = {"adhoc": len(ADHOC_GROUPS), "adhoc_wrist": len(ADHOC_GROUPS) + len(hand.wrist_index), "full18": hand.nu - len(hand.wrist_index), "full20": hand.nu}
         if synergies in fixed_k and num_synergies not in (None, fixed_k[synergies]):
             raise ValueError(
                 f"num_synergies={num_synergies!r} out of range: {synergies!r} has exactly {fixed_k[synergies]} inputs "
@@ -148,6 +163,8 @@ def make_synergy(synergies: str | torch.Tensor = "adhoc", *, num_synergies: int 
             )
         if synergies == "adhoc":
             return _adhoc(hand)
+        if synergies == "adhoc_wrist":
+            return _adhoc_wrist(hand)
         if synergies == "human":
             return _displacements("human", human_eigengrasps(), num_synergies, HUMAN_DEFAULT_K, hand)
         eye = torch.eye(hand.nu)
