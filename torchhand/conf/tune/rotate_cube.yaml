@@ -19,3 +19,5 @@ space:
   env.prev_action: {type: categorical, choices: [true, false]}
   env.joint_history: {type: categorical, choices: [1, 3]}
   env.touch: {type: categorical, choices: [continuous, boolean]}
+  synergy: {type: categorical, choices: [adhoc, adhoc_wrist]}           # the wrist can level the palm
+  task.options.weights.off_axis: {type: float, low: -1.0, high: 0.0}    # the tilt off the goal's axis
