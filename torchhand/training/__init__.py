@@ -3,10 +3,11 @@
 from torchhand.training.agents import make_agent
 from torchhand.training.algo_config import CriticSettings, CrossQConfig, PPOConfig, SACConfig, TQCConfig, algo_config
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
+from torchhand.training.envs import EnvSettings, env_settings
 from torchhand.training.evaluate import evaluate_checkpoint, evaluate_policy, evaluate_run
 from torchhand.training.policy import load_policy
 from torchhand.training.train import train
 
-__all__ = ["CriticSettings", "CrossQConfig", "PPOConfig", "SACConfig", "TQCConfig", "algo_config", "check_compatible",
-           "evaluate_checkpoint", "evaluate_policy", "evaluate_run", "load_checkpoint", "load_policy", "make_agent",
+__all__ = ["CriticSettings", "CrossQConfig", "EnvSettings", "PPOConfig", "SACConfig", "TQCConfig", "algo_config",
+           "check_compatible", "env_settings", "evaluate_checkpoint", "evaluate_policy", "evaluate_run", "load_checkpoint", "load_policy", "make_agent",
            "save_checkpoint", "train"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass, field, replace
 
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import CatTensors, ClipTransform, VecNormV2
@@ -39,62 +40,137 @@ def policy_keys(cfg: DictConfig) -> tuple[str, str]:
     return actor, actor if fm_critic(cfg) == "latent" else keys.STATE
 
 
-def env_from_cfg(
-    cfg: DictConfig, *, object: str | None = None, seed: int | None = None, batched: bool = True, num_envs: int | None = None,
-    training: bool = False,
-) -> HandEnv:
-    """``make_env`` with the config's task, object, synergy and env options, plus obs normalization.
+@dataclass(frozen=True)
+class EnvSettings:
+    """Everything the training and evaluation envs are built from, read from a run's config once
+    (:func:`env_settings`) or written by hand: :meth:`make` builds the env without Hydra.
 
-    ``batched=True`` (training, evaluation) steps ``env.num_envs`` hands at once on the native
-    and warp backends (``num_envs`` overrides that count; 1 builds one unbatched hand); ``batched=False``
-    (videos) builds one unbatched hand.
+    The fields are the ``env`` group's keys (``conf/env/default.yaml``, same defaults) plus the
+    task, object and synergy, ``options`` (the task's, ``task.options``), ``train_options`` (the
+    training MDP's only, ``task.train_options`` without its ``schedule``, which the loop applies),
+    ``fm`` (the frozen forward model's source, ``None`` without one or with a trainable encoder)
+    and ``fm_latent_state`` (the frozen code beside the normalized state).
 
-    ``training=True`` (the env the policy trains on) also applies ``task.train_options``: settings
-    of the training MDP that the thesis's evaluation must not see (rotate's ``goal_timeout``).
-    Every evaluation builds the env without them.
+    Examples:
+        >>> env = EnvSettings("lift", "egg", num_envs=2).make(seed=0)
+        >>> env.batch_size, env.observation_spec["state"].shape
+        (torch.Size([2]), torch.Size([2, 245]))
     """
+
+    task: str
+    object: str
+    synergy: str = "adhoc"
+    num_synergies: int | None = None
+    control: str = "delta"
+    max_delta: float = 0.1
+    backend: str = "native"
+    touch: str = "continuous"
+    prev_action: bool = False
+    joint_history: int = 1
+    num_envs: int | None = 32
+    num_threads: int | None = None
+    device: str = "cpu"
+    obs_norm: bool = True
+    options: dict = field(default_factory=dict)
+    train_options: dict = field(default_factory=dict)
+    fm: str | None = None
+    fm_latent_state: bool = False
+
+    def make(self, *, object: str | None = None, seed: int | None = None, batched: bool = True,
+             num_envs: int | None = None, training: bool = False) -> HandEnv:
+        """``make_env`` with these settings, plus obs normalization.
+
+        ``batched=True`` (training, evaluation) steps ``num_envs`` hands at once on the native and
+        warp backends (the argument overrides the field; 1 builds one unbatched hand);
+        ``batched=False`` (videos) builds one unbatched hand. ``training=True`` (the env the policy
+        trains on) also applies ``train_options``: settings of the training MDP that the thesis's
+        evaluation must not see (rotate's ``goal_timeout``). Every evaluation builds the env
+        without them.
+        """
+        options = dict(self.options)
+        if training:
+            options.update(self.train_options)
+        if not batched or self.backend == "gym":
+            num_envs = None
+        elif num_envs is None:
+            num_envs = self.num_envs
+        num_envs = num_envs if num_envs and num_envs > 1 else None
+        env = make_env(
+            self.task,
+            object or self.object,
+            synergy=self.synergy,
+            num_synergies=self.num_synergies,
+            control=self.control,
+            max_delta=self.max_delta,
+            backend=self.backend,
+            touch=self.touch,
+            prev_action=bool(self.prev_action),
+            joint_history=int(self.joint_history),
+            num_envs=num_envs,
+            num_threads=self.num_threads,
+            device=self.device,  # the warp backend's physics device (conf/env/warp_gpu.yaml)
+            seed=seed,
+            fm=self.fm,
+            **options,
+        )
+        if self.obs_norm:
+            # Running mean/std of the state, floored at 0.01 and clipped to +-10 (as SB3's VecNormalize):
+            # touch sensors are zero most of the time, and a first contact must not blow up the input.
+            # StableVecNorm, not VecNormV2: VecNormV2's variance of a near-constant entry can round
+            # below zero and make the whole batch's state NaN (transforms/obs_norm.py).
+            env.append_transform(StableVecNorm(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
+            env.append_transform(ClipTransform(in_keys=[keys.STATE], low=-OBS_CLIP, high=OBS_CLIP))
+        if self.fm is not None and self.fm_latent_state:
+            # last: the state beside the frozen code is the one the networks would otherwise see (normalized)
+            env.append_transform(CatTensors(in_keys=[keys.LATENT, keys.STATE], out_key=keys.LATENT_STATE, del_keys=False))
+        return env
+
+    def replace(self, **changes) -> EnvSettings:
+        """A copy with ``changes`` (e.g. another object or batch size)."""
+        return replace(self, **changes)
+
+
+def env_settings(cfg: DictConfig) -> EnvSettings:
+    """A run's config as :class:`EnvSettings` (the one place that reads its env, task, object,
+    synergy and fm groups for the env)."""
+    if isinstance(cfg, EnvSettings):
+        return cfg
     fm = fm_source(cfg)
     if fm_mode(cfg) in TRAINABLE:
         fm = None  # the encoder trains: it is the policy's first module (training/representation.py)
-    options = OmegaConf.to_container(cfg.task.options, resolve=True)
     train_options = cfg.task.get("train_options", None)
-    if training and train_options:
-        # the schedule is not an env option: the training loop's TaskSchedule hook applies it
-        options.update({k: v for k, v in OmegaConf.to_container(train_options, resolve=True).items() if k != "schedule"})
-    if not batched or cfg.env.backend == "gym":
-        num_envs = None
-    elif num_envs is None:
-        num_envs = cfg.env.get("num_envs", None)
-    num_envs = num_envs if num_envs and num_envs > 1 else None
-    env = make_env(
-        cfg.task.name,
-        object or cfg.object.name,
+    train_options = {} if not train_options else OmegaConf.to_container(train_options, resolve=True)
+    train_options.pop("schedule", None)  # not an env option: the training loop's TaskSchedule hook applies it
+    env = cfg.env
+    return EnvSettings(
+        task=cfg.task.name,
+        object=cfg.object.name,
         synergy=cfg.synergy.name,
         num_synergies=cfg.synergy.num_synergies,
-        control=cfg.env.control,
-        max_delta=cfg.env.max_delta,
-        backend=cfg.env.backend,
-        touch=cfg.env.touch,
-        prev_action=bool(cfg.env.get("prev_action", False)),
-        joint_history=int(cfg.env.get("joint_history", 1)),
-        num_envs=num_envs,
-        num_threads=cfg.env.get("num_threads", None),
-        device=cfg.env.get("device", "cpu"),  # the warp backend's physics device (conf/env/warp_gpu.yaml)
-        seed=seed,
+        control=env.control,
+        max_delta=env.max_delta,
+        backend=env.backend,
+        touch=env.touch,
+        prev_action=bool(env.get("prev_action", False)),
+        joint_history=int(env.get("joint_history", 1)),
+        num_envs=env.get("num_envs", None),
+        num_threads=env.get("num_threads", None),
+        device=env.get("device", "cpu"),
+        obs_norm=bool(env.obs_norm),
+        options=OmegaConf.to_container(cfg.task.options, resolve=True),
+        train_options=train_options,
         fm=fm,
-        **options,
+        fm_latent_state=fm is not None and fm_inputs(cfg) == "latent+state",
     )
-    if cfg.env.obs_norm:
-        # Running mean/std of the state, floored at 0.01 and clipped to +-10 (as SB3's VecNormalize):
-        # touch sensors are zero most of the time, and a first contact must not blow up the input.
-        # StableVecNorm, not VecNormV2: VecNormV2's variance of a near-constant entry can round
-        # below zero and make the whole batch's state NaN (transforms/obs_norm.py).
-        env.append_transform(StableVecNorm(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
-        env.append_transform(ClipTransform(in_keys=[keys.STATE], low=-OBS_CLIP, high=OBS_CLIP))
-    if fm is not None and fm_inputs(cfg) == "latent+state":
-        # last: the state beside the frozen code is the one the networks would otherwise see (normalized)
-        env.append_transform(CatTensors(in_keys=[keys.LATENT, keys.STATE], out_key=keys.LATENT_STATE, del_keys=False))
-    return env
+
+
+def env_from_cfg(
+    cfg: DictConfig | EnvSettings, *, object: str | None = None, seed: int | None = None, batched: bool = True,
+    num_envs: int | None = None, training: bool = False,
+) -> HandEnv:
+    """``make_env`` with the config's task, object, synergy and env options, plus obs
+    normalization: :func:`env_settings` then :meth:`EnvSettings.make` (its arguments)."""
+    return env_settings(cfg).make(object=object, seed=seed, batched=batched, num_envs=num_envs, training=training)
 
 
 def obs_norm_of(env: HandEnv) -> VecNormV2 | None:

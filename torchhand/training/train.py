@@ -31,7 +31,7 @@ from torchhand.training.checkpoint import (
     save_replay,
 )
 from torchhand.training.config import fit_budget
-from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
+from torchhand.training.envs import EnvSettings, env_settings, layout, obs_norm_of, policy_keys
 from torchhand.training.evaluate import eval_env, evaluate_policy, evaluate_run, format_table, write_eval
 from torchhand.training.health import is_finite_state
 from torchhand.training.hooks import (
@@ -80,9 +80,10 @@ def update_threads(cfg) -> int:
     return int(cfg.get("torch_threads") or os.cpu_count() or 1)
 
 
-def _worker_env(cfg_container: dict, seed: int):
-    """Builds one collector worker's env in its own process (must be a picklable module function)."""
-    return env_from_cfg(OmegaConf.create(cfg_container), seed=seed, training=True)
+def _worker_env(settings: EnvSettings, seed: int):
+    """Builds one collector worker's env in its own process (must be a picklable module function;
+    the typed settings travel to it, not the run's config)."""
+    return settings.make(seed=seed, training=True)
 
 
 def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Collector:
@@ -106,9 +107,9 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Coll
             f"statistics, which the checkpoint and the evaluation would not see; set env.obs_norm=false"
             + (" (or num_workers=1)" if sync else " (or collector.sync=true)")
         )
-    container = OmegaConf.to_container(cfg, resolve=True)
+    settings = env_settings(cfg)
     seed = int(cfg.seed) + frames_done
-    makers = [functools.partial(_worker_env, container, seed + 1000 * i) for i in range(workers)]
+    makers = [functools.partial(_worker_env, settings, seed + 1000 * i) for i in range(workers)]
     if cfg.collector.backend == "ray":
         # RayCollector hands its own collectors' options through collector_kwargs (it refuses them
         # as its own keywords); Ray starts a local instance unless RAY_ADDRESS names a cluster.
@@ -224,7 +225,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if payload:  # before anything is built: a refused resume costs nothing and names the overrides to pass
         check_same_recipe(payload["meta"], cfg)
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
-    env = env_from_cfg(cfg, seed=cfg.seed + frames, training=True)
+    env = env_settings(cfg).make(seed=cfg.seed + frames, training=True)
     representation = make_representation(cfg, env)  # fm.mode finetune/auxiliary/self_predictive
     agent = make_agent(cfg, env, *policy_keys(cfg), representation=representation)
     current = layout(env, task, representation)

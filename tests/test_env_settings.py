@@ -1,0 +1,53 @@
+"""EnvSettings: the env a run trains and evaluates on, read from its config once or written by hand."""
+
+import dataclasses
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from torchhand import keys
+from torchhand.tasks import RotateTask
+from torchhand.training import EnvSettings, env_settings
+from torchhand.training.envs import env_from_cfg
+
+from conftest import ROOT, TASKS
+
+
+def _compose(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose("config", overrides=["run_dir=/tmp/unused", *overrides])
+
+
+@pytest.mark.parametrize("task", sorted(TASKS))
+def test_the_typed_defaults_are_the_env_groups_defaults(task):
+    """A hand-written EnvSettings with only the task, object and task options is the composed
+    config's, field by field: the dataclass's defaults are conf/env/default.yaml's and the synergy's."""
+    cfg = _compose(f"task={task}", "object=egg", "synergy=adhoc", "env=default", "fm=off")
+    read = env_settings(cfg)
+    by_hand = EnvSettings(task, "egg", options=read.options, train_options=read.train_options)
+    assert read == by_hand, {f.name for f in dataclasses.fields(read) if getattr(read, f.name) != getattr(by_hand, f.name)}
+
+
+def test_overrides_reach_the_settings_and_the_env():
+    cfg = _compose("task=rotate", "object=pen", "env.num_envs=3", "env.touch=boolean", "env.prev_action=true",
+                   "synergy=full20", "task.options.axis=x", "task.train_options.goal_timeout=50",
+                   "task.train_options.schedule={weights.tilt: {start: 0, end: -0.1, frames: 100}}")
+    s = env_settings(cfg)
+    assert (s.object, s.num_envs, s.touch, s.prev_action, s.synergy, s.options["axis"]) == ("pen", 3, "boolean", True, "full20", "x")
+    assert s.train_options == {"goal_timeout": 50}  # the schedule is the loop's, not the env's
+    train, evaluation = s.make(seed=0, training=True), s.make(seed=0)
+    task = lambda env: next(t for t in env.transform if isinstance(t, RotateTask))  # noqa: E731
+    assert task(train).goal_timeout == 50 and task(evaluation).goal_timeout is None
+    assert train.batch_size == (3,) and train.action_spec.shape == (3, 20)
+    assert keys.APPLIED_ACTION in train.observation_spec.keys()
+
+
+def test_env_from_cfg_and_the_settings_build_the_same_env():
+    cfg = _compose("task=lift", "object=cube", "env.num_envs=2")
+    a, b = env_from_cfg(cfg, seed=3), env_from_cfg(env_settings(cfg), seed=3)
+    assert a.observation_spec == b.observation_spec and a.action_spec == b.action_spec
+    ra, rb = a.reset(), b.reset()
+    assert torch.equal(ra[keys.STATE], rb[keys.STATE])
+    one = env_settings(cfg).replace(num_envs=1, object="egg").make(seed=0)
+    assert one.batch_size == () and one.hand.object == "egg"
