@@ -125,6 +125,18 @@ class EnvSettings:
             env.append_transform(CatTensors(in_keys=[keys.LATENT, keys.STATE], out_key=keys.LATENT_STATE, del_keys=False))
         return env
 
+    def eval_hands(self, episodes: int | None) -> int:
+        """Hands an evaluation of ``episodes`` episodes steps at once: at most :attr:`num_envs`, and
+        1 (one unbatched hand) for the gym backend or where no episode count is given.
+
+        Examples:
+            >>> EnvSettings("lift", "egg", num_envs=32).eval_hands(200), EnvSettings("lift", "egg").eval_hands(5)
+            (32, 5)
+        """
+        if episodes is None or self.backend == "gym":
+            return 1
+        return max(1, min(int(episodes), int(self.num_envs or 1)))
+
     def replace(self, **changes) -> EnvSettings:
         """A copy with ``changes`` (e.g. another object or batch size)."""
         return replace(self, **changes)

@@ -20,8 +20,8 @@ from torchhand.errors import UserError
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS, TaskAttribute
 from torchhand.training.checkpoint import run_dir_of
-from torchhand.training.envs import env_from_cfg, obs_norm_of
-from torchhand.training.policy import EVAL_SEED_OFFSET, _eval_batch, load_policy
+from torchhand.training.envs import env_settings, obs_norm_of
+from torchhand.training.policy import EVAL_SEED_OFFSET, load_policy
 
 #: task name -> what its key metric means per episode
 METRIC_NAMES: Mapping[str, str] = TaskAttribute("metric_name")
@@ -176,8 +176,9 @@ def _numbers(obj):
 def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None = None):
     """A fresh env, seeded apart from training, with the training obs normalization frozen in:
     unbatched (``episodes=None``, videos) or a batch of ``min(episodes, env.num_envs)`` hands."""
-    batch = _eval_batch(cfg, episodes)
-    env = env_from_cfg(cfg, object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=batch > 1, num_envs=batch)
+    settings = env_settings(cfg)
+    batch = settings.eval_hands(episodes)
+    env = settings.make(object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=batch > 1, num_envs=batch)
     norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
     if norm is not None and train_norm is not None:
         norm.load_state_dict(train_norm.state_dict())

@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 from torchhand.errors import UserError, named
 from torchhand.training.agents import make_agent
 from torchhand.training.checkpoint import CheckpointMismatch, check_compatible, load_checkpoint
-from torchhand.training.envs import env_from_cfg, layout, obs_norm_of, policy_keys
+from torchhand.training.envs import env_from_cfg, env_settings, layout, obs_norm_of, policy_keys
 from torchhand.training.representation import make_representation
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
@@ -59,13 +59,6 @@ def load_policy_into(payload: dict, agent, env, *, with_optimizers: bool) -> Non
                 group["lr"] = lr
 
 
-def _eval_batch(cfg, episodes: int | None) -> int:
-    """Hands an evaluation of ``episodes`` episodes steps at once (1: one unbatched hand)."""
-    if episodes is None or cfg.env.backend == "gym":
-        return 1
-    return max(1, min(int(episodes), int(cfg.env.get("num_envs") or 1)))
-
-
 def load_policy(
     checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False, episodes: int | None = None,
     num_envs: int | None = None,
@@ -83,7 +76,7 @@ def load_policy(
     if num_envs is not None and (isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1):
         raise UserError(f"num_envs={num_envs!r}: an integer >= 1 (hands stepped together), or None for one hand")
     if num_envs is None and episodes is not None:
-        num_envs = _eval_batch(cfg, episodes)
+        num_envs = env_settings(cfg).eval_hands(episodes)
     batched = batched or (num_envs or 1) > 1
     env = env_from_cfg(cfg, object=object or cfg.object.name, seed=seed, batched=batched, num_envs=num_envs)
     representation = make_representation(cfg, env)
