@@ -30,6 +30,7 @@ log_every: 1                        # collector batches between TensorBoard writ
 resume: false                       # continue <run_dir>/checkpoints/last.pt
 checkpoint: null                    # or continue this checkpoint (into its own run directory)
 init_from: null                     # start a new run from this checkpoint's policy (curriculum)
+init_widen: false                   # init_from a policy of fewer action inputs (adhoc -> adhoc_wrist): new inputs start at 0
 progress: true                      # tqdm progress bar
 collect: false                      # record the run's transitions in <run_dir>/transitions (forward-model data)
 collector:                          # where experience is collected (docs/scaling.md)

@@ -123,6 +123,7 @@ RULES: dict[str, Rule] = {
     "log_every": _int("collector batches between log writes", 1, 1),
     "torch_threads": _int("threads for the updates; null for every core (the default: $TORCHHAND_TORCH_THREADS, else null)", 1, 1, nullable=True),
     "resume": _bool("continue <run_dir>/checkpoints/last.pt"),
+    "init_widen": _bool("start from a policy of fewer action inputs"),
     "progress": _bool("show a progress bar"),
     "collect": _bool("record the run's transitions"),
     "eval.video": _bool("render the trained policy"),

@@ -54,6 +54,7 @@ from torchhand.training.loop import run_loop
 from torchhand.training.policy import load_policy_into
 from torchhand.training.representation import make_representation
 from torchhand.training.schema import validate
+from torchhand.training.widen import env_inputs, widen_payload
 from torchhand.transforms import state_layout_of
 
 #: what a run reports (printed, and logged here: Hydra's config for the commands sends this
@@ -237,7 +238,10 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     elif cfg.init_from:
         with named("init_from", cfg.init_from):
             start = load_checkpoint(cfg.init_from)
-        check_compatible(start["meta"], current, source=f"init_from checkpoint {cfg.init_from}")
+        if cfg.get("init_widen"):  # the policy had fewer action inputs: its actor grows to this run's
+            start = widen_payload(start, env_inputs(env), object=cfg.object.name)
+        check_compatible(start["meta"], current, source=f"init_from checkpoint {cfg.init_from}"
+                         + ("" if cfg.get("init_widen") else " (init_widen=true starts from a policy of fewer action inputs)"))
         load_policy_into(start, agent, env, with_optimizers=False)
 
     total = int(cfg.total_frames)
