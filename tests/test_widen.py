@@ -45,7 +45,7 @@ def test_the_widened_actor_acts_as_the_old_one_and_holds_the_new_inputs(adhoc_ru
     assert torch.equal(loc9[..., 7:], torch.zeros_like(loc9[..., 7:]))  # the wrist: a zero delta, held
     _, scale9b = _actor_out(new.actor, td2)
     assert torch.allclose(scale9[..., 7:], scale9b[..., 7:])  # a constant exploration scale
-    assert scale7.min() <= scale9[..., 7:].min() and scale9[..., 7:].max() <= scale7.max()
+    assert torch.allclose(scale9[..., 7:], torch.full_like(scale9[..., 7:], 0.05), atol=1e-4)  # a quiet start
 
 
 def test_a_run_widens_only_when_asked_and_only_to_a_set_that_contains_the_old(adhoc_run, tmp_path):

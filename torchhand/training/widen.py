@@ -4,8 +4,10 @@ curriculum: learn to spin the cube with the fingers, then add the wrist).
 The new synergy set must contain every input of the old one (``adhoc`` is the first 7 of
 ``adhoc_wrist``). The actor's last layer is rebuilt for the new inputs: each old input keeps its
 rows (mean and scale), each new one gets a zero mean (with relative control: hold the actuator
-where it is) and the old inputs' mean scale (the same exploration), so the widened policy acts as
-the old one did until the new inputs learn. Only the actor changes: the critic must not read the
+where it is) and a small exploration scale (``new_scale``, 0.05), so the widened policy acts as the
+old one did while the new inputs start to learn. Why small: at the old inputs' scale (~0.4 for a
+policy that spins the cube) the new wrist jitters the hand at every step and the spin it had learned
+falls from 0.67 to 0.1-0.2 rad/s within 100k frames (measured on rotate). Only the actor changes: the critic must not read the
 action (PPO's V(s); SAC's Q(s, a) would need new inputs too, which this does not invent).
 """
 
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import torch
 from omegaconf import OmegaConf
+from tensordict.nn.utils import mappings
 
 from torchhand.checkpoint_io import CheckpointMismatch
 from torchhand.envs import hand_model
@@ -32,7 +35,21 @@ def env_inputs(env) -> tuple[str, ...]:
     return next(t for t in env.transform if isinstance(t, SynergyProjection)).synergy.input_names
 
 
-def widen_payload(payload: dict, new_inputs: tuple[str, ...], *, object: str) -> dict:
+#: the scale mapping of the actor's NormalParamExtractor (torchhand.models.make_actor)
+SCALE_MAPPING = "biased_softplus_1.0"
+
+
+def _scale_bias(scale: float) -> float:
+    """The pre-activation whose mapped scale is ``scale`` (bisection: the mapping is monotonic)."""
+    f = mappings(SCALE_MAPPING)
+    lo, hi = -30.0, 30.0
+    for _ in range(80):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if float(f(torch.tensor(mid))) < scale else (lo, mid)
+    return (lo + hi) / 2
+
+
+def widen_payload(payload: dict, new_inputs: tuple[str, ...], *, object: str, new_scale: float = 0.05) -> dict:
     """``payload`` (a checkpoint) with its actor's last layer rebuilt for ``new_inputs`` (a copy;
     the rest is shared). Raises :class:`CheckpointMismatch` where the old inputs are not all among
     the new ones, or the actor has no ``2 * k`` output layer (mean and scale per input)."""
@@ -58,7 +75,7 @@ def widen_payload(payload: dict, new_inputs: tuple[str, ...], *, object: str) ->
     new_w = torch.zeros(2 * k_new, w.shape[1], dtype=w.dtype)
     new_b = torch.zeros(2 * k_new, dtype=b.dtype)
     new_w[where], new_b[where] = w[:k_old], b[:k_old]  # the means: the new inputs' stay 0
-    new_b[k_new:] = b[k_old:].mean()  # the scales: the new inputs explore as the old ones did on average
+    new_b[k_new:] = _scale_bias(new_scale)  # the scales: the new inputs explore a little
     new_w[k_new + where], new_b[k_new + where] = w[k_old:], b[k_old:]
     actor[w_name], actor[b_name] = new_w, new_b
     return {**payload, "modules": {**payload["modules"], "actor": actor},
