@@ -31,7 +31,7 @@ from torchhand.training.checkpoint import (
     save_replay,
 )
 from torchhand.training.config import fit_budget
-from torchhand.training.envs import EnvSettings, env_settings, layout, obs_norm_of, policy_keys
+from torchhand.training.envs import EnvSettings, env_from_cfg, env_settings, layout, obs_norm_of, policy_keys
 from torchhand.training.evaluate import eval_env, evaluate_policy, evaluate_run, format_table, write_eval
 from torchhand.training.health import is_finite_state
 from torchhand.training.hooks import (
@@ -226,7 +226,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if payload:  # before anything is built: a refused resume costs nothing and names the overrides to pass
         check_same_recipe(payload["meta"], cfg)
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
-    env = env_settings(cfg).make(seed=cfg.seed + frames, training=True)
+    env = env_from_cfg(cfg, seed=cfg.seed + frames, training=True)  # (through EnvSettings; tests patch this name)
     representation = make_representation(cfg, env)  # fm.mode finetune/auxiliary/self_predictive
     agent = make_agent(cfg, env, *policy_keys(cfg), representation=representation)
     current = layout(env, task, representation)
