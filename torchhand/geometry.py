@@ -71,6 +71,18 @@ def twist_angle(q: torch.Tensor, axis: str | torch.Tensor) -> torch.Tensor:
     return 2 * torch.atan2((q[..., 1:] * axis).sum(-1), q[..., 0])
 
 
+def swing_angle(q: torch.Tensor, axis: str) -> torch.Tensor:
+    """The angle (rad, in [0, pi]) of the rotation ``q`` off ``axis``: the swing of its swing-twist
+    decomposition, what is left after its twist about ``axis`` (rotate's ``tilt`` and ``off_axis``).
+
+    Examples:
+        >>> tilted = quat_mul(quat_from_axis_angle("x", torch.tensor(0.2)), quat_from_axis_angle("z", torch.tensor(1.0)))
+        >>> round(float(swing_angle(tilted, "z")), 4), round(float(swing_angle(quat_from_axis_angle("z", torch.tensor(2.0)), "z")), 4)
+        (0.2, 0.0)
+    """
+    return quat_angle(q, quat_from_axis_angle(axis, twist_angle(q, axis)))
+
+
 def quat_angle(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Geodesic angle (rad, in [0, pi]) between the orientations ``a`` and ``b``; ``q`` and ``-q`` agree.
 
@@ -130,6 +142,7 @@ def quat_mul_np(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 __all__ = [
+    "swing_angle",
     "AXES",
     "canonical",
     "euler_xyz_to_quat",

@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 
 from torchhand import keys
-from torchhand.geometry import AXES, quat_angle, quat_conj, quat_from_axis_angle, quat_mul, twist_angle
+from torchhand.geometry import AXES, quat_conj, quat_from_axis_angle, quat_mul, swing_angle, twist_angle  # noqa: F401  (quat_from_axis_angle: the doctest)
 
 
 def turn_axis_stats(before: torch.Tensor, after: torch.Tensor, axis: str = "z", dt: float = 0.04) -> dict[str, torch.Tensor]:
@@ -59,8 +59,7 @@ def turn_axis_stats(before: torch.Tensor, after: torch.Tensor, axis: str = "z", 
 def goal_off_axis(quat: torch.Tensor, goal: torch.Tensor, axis: str = "z") -> torch.Tensor:
     """The angle (degrees) by which orientations ``quat`` are off their goals' axis [...]: the swing
     of the rotation still to do (rotate's ``off_axis`` term, in degrees)."""
-    rest = quat_mul(goal, quat_conj(quat))
-    return torch.rad2deg(quat_angle(rest, quat_from_axis_angle(axis, twist_angle(rest, axis))))
+    return torch.rad2deg(swing_angle(quat_mul(goal, quat_conj(quat)), axis))
 
 
 def measure(checkpoint: str, *, hands: int = 8, steps: int = 1000, seed: int = 0) -> dict:

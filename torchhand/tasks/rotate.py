@@ -10,7 +10,7 @@ from torchrl.data import Categorical, Composite, Unbounded
 
 from torchhand import keys
 from torchhand.envs.model import N_SUBSTEPS, HandModel
-from torchhand.geometry import quat_angle, quat_conj, quat_from_axis_angle, quat_mul, twist_angle
+from torchhand.geometry import quat_angle, quat_conj, quat_from_axis_angle, quat_mul, swing_angle, twist_angle
 from torchhand.tasks import rewards
 from torchhand.tasks.base import Task
 
@@ -184,7 +184,7 @@ class RotateTask(Task):
         axis toward ``goal`` and in the spin direction, and off the axis; 0 where ``moved``."""
         step = quat_mul(after, quat_conj(before))  # world-frame rotation over the step
         turn = twist_angle(step, self.axis)
-        swing = (quat_angle(step, quat_from_axis_angle(self.axis, turn)) / self.dt).unsqueeze(-1)
+        swing = (swing_angle(step, self.axis) / self.dt).unsqueeze(-1)
         toward = torch.sign(twist_angle(quat_mul(goal, quat_conj(before)), self.axis))
         rate = (turn / self.dt).unsqueeze(-1)
         out = {"turn_rate": (toward.unsqueeze(-1) * rate), "spin": self.spin_direction * rate, "tilt": swing}
@@ -238,7 +238,7 @@ class RotateTask(Task):
         progress = torch.where(moved, zero, quat_angle(before, goal).unsqueeze(-1) - to_goal)
         turn = (rates if rates is not None else self._rates(before, after, goal, moved))["turn_rate"]
         rest = quat_mul(goal, quat_conj(after))  # world-frame rotation still to do
-        swing = quat_angle(rest, quat_from_axis_angle(self.axis, twist_angle(rest, self.axis))).unsqueeze(-1)
+        swing = swing_angle(rest, self.axis).unsqueeze(-1)
         return {"goal": ((to_goal < self.tolerance) & ~dropped).float(), "progress": progress, "turn_rate": turn,
                 "off_axis": torch.where(moved, zero, swing)}
 
