@@ -47,6 +47,23 @@ def test_touch_sites_light_up(renderer):
     assert red.sum() > (off[..., 0].astype(int) - off[..., 1] > 100).sum() + 50  # lit sensors are red
 
 
+def test_frames_carry_the_task_metric_of_the_episode_so_far(renderer, monkeypatch):
+    import torchhand.render as render
+
+    seen = []
+    caption = render.metric_caption
+    monkeypatch.setattr(render, "metric_caption", lambda task, values: seen.append(len(values)) or caption(task, values))
+    plain = renderer.episodes(None, 1, max_steps=3)
+    captioned = renderer.episodes(None, 1, max_steps=3, metric=True)
+    assert seen == [1, 1, 2, 3]  # the reset's value, then the steps' values so far
+
+    def black(frame):  # the caption's box: black, bottom left; the scene there is the green floor
+        return (frame[-12:, :60].sum(-1) == 0).mean()
+
+    assert len(plain) == len(captioned) == 4
+    assert all(black(f) > 0.3 for f in captioned) and all(black(f) < 0.05 for f in plain)
+
+
 def test_render_recipe_writes_mp4_and_gif(tmp_path, renderer):
     run_dir = tmp_path / "run"
     subprocess.run([sys.executable, "-m", "recipes.train", "debug=smoke", "total_frames=1024", "eval_episodes=1",

@@ -21,6 +21,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from torchhand import keys
 from torchhand.errors import UserError
+from torchhand.tasks.base import Task, task_of
 
 TOUCH_ON = np.array([1.0, 0.0, 0.0, 0.5], dtype=np.float32)  # gymnasium-robotics' touch_color
 TOUCH_OFF = np.array([0.0, 0.5, 0.0, 0.0], dtype=np.float32)  # its notouch_color
@@ -98,18 +99,32 @@ class HandRenderer:
         self.renderer.update_scene(self.data, camera=self.camera)
         return self.renderer.render().copy()
 
-    def episodes(self, policy, episodes: int, *, max_steps: int = 100_000) -> list[np.ndarray]:
-        """Frames of ``episodes`` episodes of ``policy`` (``None``: random actions; deterministic otherwise)."""
+    def episodes(self, policy, episodes: int, *, max_steps: int = 100_000, metric: bool = False) -> list[np.ndarray]:
+        """Frames of ``episodes`` episodes of ``policy`` (``None``: random actions; deterministic otherwise).
+
+        ``metric=True`` captions each frame, bottom left, with the task's metric of the episode so far
+        (:func:`metric_caption`: a viewer of a rotate video counts the goals as they are reached)."""
         frames: list[np.ndarray] = []
+        task = task_of(self.env) if metric else None
+
+        def shot(td, nxt: tuple = ()) -> np.ndarray:
+            frame = self.frame(td.get((*nxt, keys.TOUCH)), td.get((*nxt, keys.GOAL_QUAT), None))
+            if task is None:
+                return frame
+            values.append(td.get((*nxt, task.metric_key)))
+            # the reset's value only until the first step: an episode's metric is over its steps
+            return _label(frame, metric_caption(task, values[1:] or values), bottom=True)
+
         # A loop of our own, not env.rollout(callback=...): a frame after every step, the last included.
         with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
             for _ in range(episodes):
+                values: list[torch.Tensor] = []
                 td = self.env.reset()
-                frames.append(self.frame(td.get(keys.TOUCH), td.get(keys.GOAL_QUAT, None)))
+                frames.append(shot(td))
                 for _ in range(max_steps):
                     td = policy(td) if policy is not None else self.env.rand_action(td)
                     td = self.env.step(td)
-                    frames.append(self.frame(td.get(("next", keys.TOUCH)), td.get(("next", keys.GOAL_QUAT), None)))
+                    frames.append(shot(td, ("next",)))
                     if td.get(("next", keys.DONE)).any():
                         break
                     td = step_mdp(td)
@@ -159,14 +174,31 @@ def tile(panels: list[list[np.ndarray]], labels: list[str] | None = None) -> lis
     return [np.concatenate([p[min(i, len(p) - 1)] for p in panels], axis=1) for i in range(n)]
 
 
-def _label(frame: np.ndarray, text: str) -> np.ndarray:
+def metric_caption(task: Task | type[Task], values: list[torch.Tensor]) -> str:
+    """The task's metric over an episode's per-step values so far, as a frame's caption
+    (:attr:`~torchhand.tasks.base.Task.metric_label`, else its ``metric_name``).
+
+    Examples:
+        >>> from torchhand.tasks import LiftTask, RotateTask
+        >>> metric_caption(RotateTask, [torch.tensor([0]), torch.tensor([1]), torch.tensor([1]), torch.tensor([2])])
+        'goals: 2'
+        >>> metric_caption(LiftTask, [torch.tensor([False]), torch.tensor([True]), torch.tensor([True])])
+        'off the palm: 0.667'
+    """
+    value = float(task.episode_metric(torch.stack(values)).reshape(-1)[0])
+    return f"{task.metric_label or task.metric_name}: {value:.3g}"
+
+
+def _label(frame: np.ndarray, text: str, *, bottom: bool = False) -> np.ndarray:
+    """``text`` white on black in the frame's top-left corner (bottom-left with ``bottom``)."""
     from PIL import Image, ImageDraw
 
     image = Image.fromarray(frame)
     draw = ImageDraw.Draw(image)
-    left, top, right, bottom = draw.textbbox((4, 3), text)
-    draw.rectangle((0, 0, right + 4, bottom + 3), fill=(0, 0, 0))
-    draw.text((4, 3), text, fill=(255, 255, 255))
+    left, top, right, low = draw.textbbox((0, 0), text)
+    y = frame.shape[0] - (low - top) - 6 if bottom else 0
+    draw.rectangle((0, y, right - left + 8, y + low - top + 6), fill=(0, 0, 0))
+    draw.text((4 - left, y + 3 - top), text, fill=(255, 255, 255))
     return np.asarray(image)
 
 
@@ -204,7 +236,7 @@ def render_from_cfg(cfg) -> list[Path]:
             env, policy = make_env(cfg.task, cfg.object or "cube", seed=cfg.seed), None
             names.append(f"{cfg.task}_{cfg.object or 'cube'}_random")
         renderer = HandRenderer(env, width=cfg.width, height=cfg.height, camera=cfg.camera)
-        panels.append(renderer.episodes(policy, cfg.episodes, max_steps=cfg.max_steps))
+        panels.append(renderer.episodes(policy, cfg.episodes, max_steps=cfg.max_steps, metric=cfg.get("metric", True)))
         renderer.close()
     if len(panels) == 1:
         frames, name = panels[0], names[0]

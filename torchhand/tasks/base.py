@@ -53,6 +53,8 @@ class Task(Transform):
     metric_key: ClassVar[str]
     #: what the metric means per episode (the tables' "key metric (...)")
     metric_name: ClassVar[str] = "metric"
+    #: the metric in a few words, for a video's caption (``goals: 3``; default :attr:`metric_name`)
+    metric_label: ClassVar[str | None] = None
     #: how an episode's metric reduces over its steps: ``"last"`` (a count or length at the end)
     #: or ``"mean"`` (a share of steps, lift's off-palm)
     metric_reduction: ClassVar[str] = "last"

@@ -86,6 +86,7 @@ class ExploreTask(Task):
     description = "find as many distinct orientations of the object as possible (Alg. 3.1)"
     metric_key = keys.N_ORIENTATIONS
     metric_name = "distinct orientations per episode"
+    metric_label = "orientations"
     thesis_cube = 8.61
     total_frames = 1_500_000  # Table 4.3
     default_weights = {"novelty": 1.0, "key_90": 3.0, "key_180": 6.0, "drop": -10.0}

@@ -36,6 +36,7 @@ class LiftTask(Task):
     description = "lift the object off the palm and hold it up (eq. 3.5)"
     metric_key = keys.OFF_PALM
     metric_name = "share of steps off the palm"
+    metric_label = "off the palm"
     metric_reduction = "mean"
     thesis_cube = 0.64
     total_frames = 700_000  # Table 4.3

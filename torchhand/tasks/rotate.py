@@ -80,6 +80,7 @@ class RotateTask(Task):
     description = "turn the object to goal orientations about one axis (Alg. 3.2, eq. 3.4)"
     metric_key = keys.N_GOALS
     metric_name = "goals per episode"
+    metric_label = "goals"
     has_goal = True
     thesis_cube = 0.23
     total_frames = 800_000  # Table 4.3

@@ -33,6 +33,7 @@ class StabilizeTask(Task):
     description = "hold the object while the wrist shakes (experiment 1, Table 4.1)"
     metric_key = keys.STEP_COUNT
     metric_name = "episode length (steps)"
+    metric_label = "steps"
     thesis_cube = 59.0
     total_frames = 100_000  # Table 4.3
     default_weights = {"drop": -20.0}

@@ -8,6 +8,7 @@ max_steps: 1000         # per episode, at most (episodes also end at the task's 
 width: 480
 height: 360
 camera: null            # a camera of the model; null = a free camera aimed at the object
+metric: true            # caption each frame (bottom left) with the task's metric so far, e.g. goals per episode: 3
 fps: 25                 # the env steps at 25 Hz (20 substeps of 2 ms)
 mp4: true               # write an MP4
 gif: true               # also write a GIF
