@@ -132,6 +132,7 @@ def encoders(checkpoints=()) -> dict:
     from omegaconf import OmegaConf
 
     from torchhand.training import load_checkpoint
+    from torchhand.training.envs import fm_source
     from torchhand.transforms import ForwardModelEncoding
 
     shipped = ForwardModelEncoding("default")
@@ -142,7 +143,7 @@ def encoders(checkpoints=()) -> dict:
         mode = payload["meta"].get("fm_mode")
         if mode is None:
             raise ValueError(f"{path}: not a run with a trainable encoder (fm.mode finetune, auxiliary or self_predictive)")
-        encoder = ForwardModelEncoding(str(cfg.fm.checkpoint) if cfg.fm.checkpoint else "default")
+        encoder = ForwardModelEncoding(fm_source(cfg))
         prefix = next(k.removesuffix("bottleneck.net.0.weight") for k in payload["modules"]["actor"] if k.endswith("bottleneck.net.0.weight"))
         state = {k.removeprefix(prefix + "bottleneck."): v for k, v in payload["modules"]["actor"].items() if k.startswith(prefix + "bottleneck.")}
         encoder.encoder.load_state_dict(state)

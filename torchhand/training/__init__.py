@@ -5,9 +5,12 @@ from torchhand.training.algo_config import CriticSettings, CrossQConfig, PPOConf
 from torchhand.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
 from torchhand.training.envs import EnvSettings, env_settings
 from torchhand.training.evaluate import evaluate_checkpoint, evaluate_policy, evaluate_run
+from torchhand.training.logging import LoggerSettings, logger_settings
 from torchhand.training.policy import load_policy
+from torchhand.training.representation import FMSettings, fm_settings
 from torchhand.training.train import train
 
-__all__ = ["CriticSettings", "CrossQConfig", "EnvSettings", "PPOConfig", "SACConfig", "TQCConfig", "algo_config",
-           "check_compatible", "env_settings", "evaluate_checkpoint", "evaluate_policy", "evaluate_run", "load_checkpoint", "load_policy", "make_agent",
+__all__ = ["CriticSettings", "CrossQConfig", "EnvSettings", "FMSettings", "LoggerSettings", "PPOConfig", "SACConfig",
+           "TQCConfig", "algo_config", "check_compatible", "env_settings", "evaluate_checkpoint", "evaluate_policy",
+           "evaluate_run", "fm_settings", "load_checkpoint", "load_policy", "logger_settings", "make_agent",
            "save_checkpoint", "train"]

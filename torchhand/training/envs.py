@@ -11,7 +11,7 @@ from torchrl.envs import CatTensors, ClipTransform, VecNormV2
 from torchhand import keys
 from torchhand.envs.base import HandEnv
 from torchhand.make import make_env
-from torchhand.training.representation import FM_CRITICS, TRAINABLE, actor_key, check_fm, fm_critic, fm_inputs, fm_mode
+from torchhand.training.representation import FM_CRITICS, FMSettings, fm_settings
 from torchhand.transforms import ForwardModelEncoding, StableVecNorm, state_layout_of
 
 OBS_CLIP = 10.0
@@ -22,22 +22,17 @@ warnings.filterwarnings("ignore", message="Support of (VecNormV2|StableVecNorm) 
 FM_CRITIC_INPUTS = FM_CRITICS
 
 
-def fm_source(cfg: DictConfig) -> str | None:
+def fm_source(cfg: DictConfig | FMSettings) -> str | None:
     """The forward model ``fm=on`` uses (its checkpoint path, or ``"default"``), or ``None`` for fm=off."""
-    if not cfg.fm.enabled:
-        return None
-    check_fm(cfg)
-    return str(cfg.fm.checkpoint) if cfg.fm.checkpoint else "default"
+    return fm_settings(cfg).source
 
 
-def policy_keys(cfg: DictConfig) -> tuple[str, str]:
+def policy_keys(cfg: DictConfig | FMSettings) -> tuple[str, str]:
     """(actor input, critic input): ``state`` for both, or with ``fm=on`` the code (``latent``, or
     ``latent_state`` for ``fm.inputs=latent+state``) for the actor and, for the critic, the state or
-    the actor's input (``fm.critic``; thesis Figure 3.2 and its future-work idea)."""
-    if not cfg.fm.enabled:
-        return keys.STATE, keys.STATE
-    actor = actor_key(cfg)
-    return actor, actor if fm_critic(cfg) == "latent" else keys.STATE
+    the actor's input (``fm.critic``; thesis Figure 3.2 and its future-work idea). ``cfg``: a run's
+    config or its :class:`~torchhand.training.representation.FMSettings`."""
+    return fm_settings(cfg).policy_keys
 
 
 @dataclass(frozen=True)
@@ -147,9 +142,9 @@ def env_settings(cfg: DictConfig) -> EnvSettings:
     synergy and fm groups for the env)."""
     if isinstance(cfg, EnvSettings):
         return cfg
-    fm = fm_source(cfg)
-    if fm_mode(cfg) in TRAINABLE:
-        fm = None  # the encoder trains: it is the policy's first module (training/representation.py)
+    fm_group = fm_settings(cfg)
+    # a trainable encoder is the policy's first module (training/representation.py), not the env's
+    fm = None if fm_group.trainable else fm_group.source
     train_options = cfg.task.get("train_options", None)
     train_options = {} if not train_options else OmegaConf.to_container(train_options, resolve=True)
     train_options.pop("schedule", None)  # not an env option: the training loop's TaskSchedule hook applies it
@@ -172,7 +167,7 @@ def env_settings(cfg: DictConfig) -> EnvSettings:
         options=OmegaConf.to_container(cfg.task.options, resolve=True),
         train_options=train_options,
         fm=fm,
-        fm_latent_state=fm is not None and fm_inputs(cfg) == "latent+state",
+        fm_latent_state=fm is not None and fm_group.inputs == "latent+state",
     )
 
 

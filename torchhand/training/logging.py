@@ -33,10 +33,13 @@ from __future__ import annotations
 import os
 import uuid
 from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
+
+from torchhand.errors import UserError
 
 #: the ``logger.backend`` choices
 LOGGERS = ("tensorboard", "csv", "wandb", "mlflow", "none")
@@ -90,6 +93,16 @@ def _purge_csv(root: Path, purge_step: int) -> None:
             write_text_atomic(path, "".join(f"{r}\n" for r in kept))
 
 
+def _check_backend(backend: str) -> None:
+    if backend not in LOGGERS:
+        raise ValueError(f"logger={backend!r}: choose one of {', '.join(LOGGERS)} (conf/logger/)")
+
+
+def _check_wandb_mode(mode: str | None) -> None:
+    if mode is not None and mode not in WANDB_MODES:
+        raise ValueError(f"logger.mode={mode!r}: choose one of {', '.join(WANDB_MODES)}, or null for W&B's own choice")
+
+
 def _wandb_logger(run_dir: Path, options: Mapping[str, Any], name: str, resuming: bool):
     from torchrl.record.loggers import WandbLogger
 
@@ -97,8 +110,7 @@ def _wandb_logger(run_dir: Path, options: Mapping[str, Any], name: str, resuming
     # No mode given: W&B decides (WANDB_MODE, as clusters set it, else online); passing "online"
     # explicitly would override a user's WANDB_MODE=offline and fail without an API key.
     mode = options.get("mode")
-    if mode is not None and mode not in WANDB_MODES:
-        raise ValueError(f"logger.mode={mode!r}: choose one of {', '.join(WANDB_MODES)}, or null for W&B's own choice")
+    _check_wandb_mode(mode)
     # One W&B run per torchhand run: its id is kept in the run directory, so resume=true (or a
     # preempted job started again) continues the same W&B run instead of opening a new one.
     id_file = run_dir / _WANDB_ID_FILE
@@ -151,8 +163,7 @@ class RunLogger:
         options: Mapping[str, Any] | None = None,
         name: str | None = None,
     ):
-        if backend not in LOGGERS:
-            raise ValueError(f"logger={backend!r}: choose one of {', '.join(LOGGERS)} (conf/logger/)")
+        _check_backend(backend)
         run_dir = Path(run_dir)
         options = dict(options or {})
         name = name or run_dir.name
@@ -270,12 +281,77 @@ class _mlflow_run:
         return False
 
 
-def make_run_logger(cfg: DictConfig, run_dir: str | Path, purge_step: int | None = None) -> RunLogger:
-    """The run's :class:`RunLogger` from the ``logger`` config group."""
-    options = OmegaConf.to_container(cfg.logger, resolve=True) if "logger" in cfg else {"backend": "tensorboard"}
-    backend = options.pop("backend", "tensorboard")
+@dataclass(frozen=True)
+class LoggerSettings:
+    """The ``logger`` group and the run's name, read from a run's config once
+    (:func:`logger_settings`) or written by hand; :meth:`make` opens the run's :class:`RunLogger`.
+
+    The fields past ``name`` are the backends' own keys (``conf/logger/<backend>.yaml``, same
+    defaults): W&B's ``project``, ``group``, ``tags`` and ``mode``, MLflow's ``tracking_uri`` and
+    ``experiment``; the other backends leave them unused. ``name`` (the run's in W&B and MLflow) is
+    ``<task>-<object>-<algo>-seed<seed>`` in a run; ``None``: the run directory's name.
+
+    Examples:
+        >>> import tempfile
+        >>> settings = LoggerSettings("csv", name="lift-egg-ppo-seed0")
+        >>> logger = settings.make(tempfile.mkdtemp())
+        >>> logger.backend, settings.options["project"], LoggerSettings().backend
+        ('csv', 'torchhand', 'tensorboard')
+        >>> logger.close()
+    """
+
+    backend: str = "tensorboard"
+    name: str | None = None
+    project: str | None = "torchhand"
+    group: str | None = None
+    tags: tuple[str, ...] = ()
+    mode: str | None = None
+    tracking_uri: str | None = None
+    experiment: str | None = None
+
+    def __post_init__(self):
+        # here as well as in RunLogger: a run fails on a bad choice before it builds anything
+        _check_backend(self.backend)
+        if self.backend == "wandb":
+            _check_wandb_mode(self.mode)
+
+    @property
+    def options(self) -> dict:
+        """The backends' keys, as :class:`RunLogger` takes them."""
+        return {"project": self.project, "group": self.group, "tags": list(self.tags), "mode": self.mode,
+                "tracking_uri": self.tracking_uri, "experiment": self.experiment}
+
+    def make(self, run_dir: str | Path, purge_step: int | None = None, *, enabled: bool = True) -> RunLogger:
+        """The :class:`RunLogger` into ``run_dir`` (its arguments)."""
+        return RunLogger(run_dir, enabled, purge_step, backend=self.backend, options=self.options, name=self.name)
+
+    def replace(self, **changes) -> LoggerSettings:
+        """A copy with ``changes`` (checked again)."""
+        return replace(self, **changes)
+
+
+def logger_settings(cfg: DictConfig | LoggerSettings) -> LoggerSettings:
+    """A run's config as :class:`LoggerSettings` (the one place that reads its ``logger`` group; a
+    config without one logs to TensorBoard); typed settings are returned as they are. A key no
+    backend knows fails, naming the known ones: it would otherwise be dropped without a word."""
+    if isinstance(cfg, LoggerSettings):
+        return cfg
+    group = cfg.get("logger")
+    values = {} if group is None else OmegaConf.to_container(group, resolve=True)
+    known = [f.name for f in fields(LoggerSettings) if f.name != "name"]
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise UserError(f"logger: unknown keys {unknown}; the logger group's keys are {known}")
+    if "tags" in values:
+        values["tags"] = tuple(values["tags"] or ())
     name = f"{cfg.task.name}-{cfg.object.name}-{cfg.algo.name}-seed{cfg.seed}" if "task" in cfg else None
-    return RunLogger(run_dir, purge_step=purge_step, backend=backend, options=options, name=name)
+    return LoggerSettings(name=name, **values)
 
 
-__all__ = ["LOGGERS", "RunLogger", "WANDB_MODES", "flat_config", "make_run_logger"]
+def make_run_logger(cfg: DictConfig | LoggerSettings, run_dir: str | Path, purge_step: int | None = None) -> RunLogger:
+    """The run's :class:`RunLogger` from the ``logger`` config group (a run's config or its
+    :class:`LoggerSettings`)."""
+    return logger_settings(cfg).make(run_dir, purge_step=purge_step)
+
+
+__all__ = ["LOGGERS", "LoggerSettings", "RunLogger", "WANDB_MODES", "flat_config", "logger_settings", "make_run_logger"]

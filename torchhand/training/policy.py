@@ -16,7 +16,7 @@ from torchhand.errors import UserError, named
 from torchhand.training.agents import make_agent
 from torchhand.training.checkpoint import CheckpointMismatch, check_compatible, load_checkpoint
 from torchhand.training.envs import env_from_cfg, env_settings, layout, obs_norm_of, policy_keys
-from torchhand.training.representation import make_representation
+from torchhand.training.representation import fm_settings, make_representation
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
 
@@ -75,13 +75,14 @@ def load_policy(
     cfg.seed = seed
     if num_envs is not None and (isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1):
         raise UserError(f"num_envs={num_envs!r}: an integer >= 1 (hands stepped together), or None for one hand")
+    settings, fm = env_settings(cfg), fm_settings(cfg)
     if num_envs is None and episodes is not None:
-        num_envs = env_settings(cfg).eval_hands(episodes)
+        num_envs = settings.eval_hands(episodes)
     batched = batched or (num_envs or 1) > 1
-    env = env_from_cfg(cfg, object=object or cfg.object.name, seed=seed, batched=batched, num_envs=num_envs)
-    representation = make_representation(cfg, env)
+    env = env_from_cfg(settings, object=object or cfg.object.name, seed=seed, batched=batched, num_envs=num_envs)
+    representation = make_representation(fm, env)
     check_compatible(payload["meta"], layout(env, cfg.task.name, representation))
-    agent = make_agent(cfg, env, *policy_keys(cfg), representation=representation)
+    agent = make_agent(cfg, env, *policy_keys(fm), representation=representation)
     load_policy_into(payload, agent, env, with_optimizers=False)
     norm = obs_norm_of(env)
     if norm is not None:

@@ -49,10 +49,10 @@ from torchhand.training.hooks import (
 )
 from torchhand.training.hooks.stats import batch_stats  # noqa: F401  (its old home: tests and users import it here)
 from torchhand.training.interrupt import GracefulStop
-from torchhand.training.logging import make_run_logger
+from torchhand.training.logging import LoggerSettings, logger_settings, make_run_logger
 from torchhand.training.loop import run_loop
 from torchhand.training.policy import load_policy_into
-from torchhand.training.representation import make_representation
+from torchhand.training.representation import FMSettings, fm_settings, make_representation
 from torchhand.training.schema import validate
 from torchhand.training.widen import env_inputs, widen_payload
 from torchhand.transforms import state_layout_of
@@ -87,9 +87,11 @@ def _worker_env(settings: EnvSettings, seed: int):
     return settings.make(seed=seed, training=True)
 
 
-def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Collector:
+def make_collector(cfg, env, policy, frames_left: int, frames_done: int,
+                   settings: EnvSettings | None = None) -> Collector:
     """A TorchRL collector over ``env`` in this process, or over ``collector.num_workers`` copies of
-    it in worker processes (``collector.backend``: ``process``, or ``ray`` on a Ray cluster)."""
+    it in worker processes (``collector.backend``: ``process``, or ``ray`` on a Ray cluster), built
+    from ``settings`` (default: the config's)."""
     workers = int(cfg.collector.num_workers)
     sync = bool(cfg.collector.get("sync", True))
     common = dict(
@@ -108,7 +110,7 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int) -> Coll
             f"statistics, which the checkpoint and the evaluation would not see; set env.obs_norm=false"
             + (" (or num_workers=1)" if sync else " (or collector.sync=true)")
         )
-    settings = env_settings(cfg)
+    settings = settings or env_settings(cfg)
     seed = int(cfg.seed) + frames_done
     makers = [functools.partial(_worker_env, settings, seed + 1000 * i) for i in range(workers)]
     if cfg.collector.backend == "ray":
@@ -211,6 +213,8 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
             raise UserError(f"checkpoint={cfg.checkpoint} and init_from={cfg.init_from}: give one start, not both")
         cfg.init_from, cfg.checkpoint = cfg.checkpoint, None
         report(f"checkpoint={cfg.init_from} starts a new run from the shipped policy (as init_from={cfg.init_from})")
+    # the env, fm and logger groups typed once: what is built from them below reads these
+    settings, fm, log = env_settings(cfg), fm_settings(cfg), logger_settings(cfg)
     # what reproduces the numbers: versions, the commit imported, the update thread count
     started_with = provenance(torch_threads=update_threads(cfg))
     run, resume_from = _resolve_start(cfg)
@@ -226,9 +230,9 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if payload:  # before anything is built: a refused resume costs nothing and names the overrides to pass
         check_same_recipe(payload["meta"], cfg)
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
-    env = env_from_cfg(cfg, seed=cfg.seed + frames, training=True)  # (through EnvSettings; tests patch this name)
-    representation = make_representation(cfg, env)  # fm.mode finetune/auxiliary/self_predictive
-    agent = make_agent(cfg, env, *policy_keys(cfg), representation=representation)
+    env = env_from_cfg(settings, seed=cfg.seed + frames, training=True)  # (tests patch this name)
+    representation = make_representation(fm, env)  # fm.mode finetune/auxiliary/self_predictive
+    agent = make_agent(cfg, env, *policy_keys(fm), representation=representation)
     current = layout(env, task, representation)
     if payload:
         check_compatible(payload["meta"], current)
@@ -245,7 +249,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         load_policy_into(start, agent, env, with_optimizers=False)
 
     total = int(cfg.total_frames)
-    logger = make_run_logger(cfg, run.dir, purge_step=frames or None)
+    logger = make_run_logger(log, run.dir, purge_step=frames or None)
     if frames == 0:
         logger.text("config", OmegaConf.to_yaml(cfg))
     metric_key = TASKS[task].metric_key
@@ -256,7 +260,8 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         stop = GracefulStop().__enter__()  # from here a signal ends the run after a batch, with a checkpoint
         try:
             schedule = _schedule(cfg, env, frames)
-            collector = make_collector(cfg, env, agent.policy, total - frames, frames)  # (it steps the env once)
+            # (it steps the env once)
+            collector = make_collector(cfg, env, agent.policy, total - frames, frames, settings)
             hooks = _hooks(cfg, run, agent, env, logger, stop, timings, frames=frames, total=total,
                            last_good=str(run.last) if resume_from else None, on_eval=on_eval, schedule=schedule)
         except BaseException:
@@ -287,7 +292,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     logger.scalars(evaluation, frames)
     logger.hparams(cfg, evaluation)
     logger.close()
-    _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results)
+    _summary(cfg, fm, log, run, frames, elapsed, collect_time, update_time, notes, results)
     return final
 
 
@@ -407,14 +412,15 @@ def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
     report(f"  video: {mp4}")
 
 
-def _summary(cfg, run, frames, elapsed, collect_time, update_time, notes, results) -> None:
+def _summary(cfg, fm: FMSettings, log: LoggerSettings, run, frames, elapsed, collect_time, update_time, notes,
+             results) -> None:
     fps = frames / elapsed if elapsed > 0 and collect_time > 0 else float("nan")
-    report(f"\n=== {cfg.task.name} / {cfg.object.name} / {cfg.algo.name} / synergy={cfg.synergy.name} / fm={'on' if cfg.fm.enabled else 'off'} ===")
+    report(f"\n=== {cfg.task.name} / {cfg.object.name} / {cfg.algo.name} / synergy={cfg.synergy.name} / fm={'on' if fm.enabled else 'off'} ===")
     report(f"frames {frames}   time {elapsed:.0f} s   {fps:.0f} frames/s   (collect {collect_time:.0f} s, update {update_time:.0f} s)")
     if notes:
         report("fitted to the budget: " + "; ".join(notes))
     report(f"\n{format_table(cfg.task.name, results)}\n")
     report(f"run directory: {run.dir}\n  checkpoints: {run.checkpoints}\n  evaluation: {run.eval_json}")
-    where = {"tensorboard": f"tensorboard --logdir {run.dir}", "csv": f"{run.dir / 'csv'}", "wandb": f"W&B ({cfg.logger.get('mode') or os.environ.get('WANDB_MODE', 'online')}), files in {run.dir / 'wandb'}",
-             "mlflow": f"MLflow, {cfg.logger.get('tracking_uri') or 'sqlite:///' + str(run.dir / 'mlflow.db')}", "none": "(logging off)"}
-    report(f"  logs: {where.get(cfg.logger.backend, cfg.logger.backend)}")
+    where = {"tensorboard": f"tensorboard --logdir {run.dir}", "csv": f"{run.dir / 'csv'}", "wandb": f"W&B ({log.mode or os.environ.get('WANDB_MODE', 'online')}), files in {run.dir / 'wandb'}",
+             "mlflow": f"MLflow, {log.tracking_uri or 'sqlite:///' + str(run.dir / 'mlflow.db')}", "none": "(logging off)"}
+    report(f"  logs: {where[log.backend]}")
