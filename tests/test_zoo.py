@@ -107,13 +107,14 @@ def test_explore_cube_beats_the_random_policy():
 
 
 @pytest.mark.slow
-def test_rotate_cube_reaches_two_goals_per_episode():
+def test_rotate_cube_reaches_five_goals_per_episode():
     """32 episodes of 1000 steps (one round of 32 hands, ~1 min), fixed seed. Recorded over 200
-    episodes: 3.58 +- 3.11 goals per episode; the mean of 32 has a standard error of ~0.55, so 2.0
-    is ~2.9 standard errors below the recorded mean and ~14 above the random policy's 0.075."""
+    episodes: 12.62 +- 3.12 goals per episode; the mean of 32 has a standard error of ~0.55, so 5.0
+    (the rotate issue's aim) is ~14 standard errors below the recorded mean and ~90 above the random
+    policy's 0.05."""
     env, policy, _ = load_policy("zoo:rotate-cube", seed=123, episodes=32)
     trained = evaluate_policy(env, policy, 32, "rotate")["metric"]["mean"]
-    assert trained >= 2.0, trained
+    assert trained >= 5.0, trained
 
 
 def test_zoo_evaluation_goes_to_outputs_zoo_by_default(tmp_path, monkeypatch):

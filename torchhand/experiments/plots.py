@@ -237,7 +237,7 @@ def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path
             ax.legend(fontsize=7, loc="best")
         ax.set_xticks(range(len(rows)), [f"{r['run']}\n{r['object']} {r['policy']}" for r in rows], fontsize=7)
         ax.set_ylabel(f"{task}: key metric")
-        ax.set_title(f"{data.get('experiment', path.stem)} ({data.get('budget', '')}): per seed, IQM and 95 % CI", fontsize=9)
+        ax.set_title(f"{data.get('experiment', path.stem)} ({data.get('budget', '')})\nper seed, IQM and 95 % CI", fontsize=9)
         written.append(_save(fig, out_dir / f"{prefix}{task}.png"))
     return written
 
