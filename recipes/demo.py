@@ -33,8 +33,7 @@ def main(argv: list[str]) -> dict:
             td = env.rollout(10_000)  # ends at the episode's end (max_steps) or a drop
             steps += td.shape[0]
             returns.append(td["next", keys.EPISODE_REWARD][-1].item())
-            metric = td["next", metric_key].float()
-            metrics.append(metric.mean().item() if metric_key == keys.OFF_PALM else metric[-1].item())
+            metrics.append(TASKS[cfg.task].episode_metric(td["next", metric_key]).item())
             bar.set_postfix(reward=f"{returns[-1]:.1f}", **{metric_key: f"{metrics[-1]:.2f}"})
             bar.update()
     elapsed = time.perf_counter() - start

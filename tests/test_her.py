@@ -158,7 +158,7 @@ def test_a_full_buffer_samples_after_a_multi_item_write():
 
 @pytest.mark.parametrize(("overrides", "match"), [
     (["algo=ppo", "+algo.her=future"], "needs a replay buffer"),
-    (["algo=sac", "algo.her=future", "task=lift"], "no goal to relabel"),
+    (["algo=sac", "algo.her=future", "task=lift"], r"'lift' task has no goal to relabel.*\(task=rotate\)"),
     (["algo=sac", "algo.her=future", "task=rotate"], "key_orientation=0"),
     (["algo=sac", "algo.her=future", "task=rotate", "task.options.weights.key_orientation=0", "fm=on"], "fm=on"),
 ])

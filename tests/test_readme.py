@@ -46,3 +46,25 @@ def readme_python_blocks():
 def test_readme_python_examples_run(snippet):
     code = readme_python_blocks()[snippet]
     exec(compile(code, f"README.md python block {snippet}", "exec"), {})
+
+
+def test_demo_reduces_each_task_metric_as_the_task_says():
+    """recipes.demo's summary is the task's own episode metric (lift: the share of steps off the
+    palm, a mean; explore: the count at the episode's end), replayed here with the same seed. The
+    lift episode (the pen, seed 3) is one whose mean and last step differ, so the two reductions
+    cannot be confused."""
+    import torch
+
+    from recipes.demo import main
+    from torchhand import make_env
+    from torchhand.tasks import TASKS
+
+    for task, obj in (("lift", "pen"), ("explore", "cube")):
+        summary = main([f"task={task}", f"object={obj}", "episodes=1", "seed=3"])
+        torch.manual_seed(3)
+        td = make_env(task, obj, synergy="adhoc", seed=3).rollout(10_000)
+        values = td["next", TASKS[task].metric_key]
+        expected = TASKS[task].episode_metric(values).item()
+        if task == "lift":
+            assert expected != values[-1].float().item(), "this seed's episode no longer tells mean from last: pick another"
+        assert summary[f"{TASKS[task].metric_key}_mean"] == pytest.approx(expected), task

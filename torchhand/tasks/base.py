@@ -74,6 +74,9 @@ class Task(Transform):
     #: the goal-dependent terms a task recomputes for another goal (``goal_terms``, hindsight
     #: relabelling: ``algo.her``); empty: the task does not support relabelling
     relabel_terms: ClassVar[tuple[str, ...]] = ()
+    #: terms that depend on what was drawn with the goal and that no later state tells, so a
+    #: relabelled goal cannot recompute them: relabelling needs their weights at 0
+    unrelabelled_terms: ClassVar[tuple[str, ...]] = ()
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

@@ -91,6 +91,7 @@ class RotateTask(Task):
     #: (hindsight relabelling); ``key_orientation`` depends on the keys drawn with the goal too,
     #: which no later state tells, so relabelling needs its weight at 0
     relabel_terms = ("goal", "progress", "turn_rate", "off_axis")
+    unrelabelled_terms = ("key_orientation",)
     env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000}
 
     def __init__(

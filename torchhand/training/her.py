@@ -38,6 +38,7 @@ from torchrl.envs import ClipTransform, VecNormV2
 
 from torchhand import keys
 from torchhand.errors import UserError
+from torchhand.tasks import TASKS
 from torchhand.tasks.base import task_of
 from torchhand.transforms import state_layout_of
 from torchhand.transforms.goal import goal_relative
@@ -99,14 +100,17 @@ class GoalRelabel:
         except ValueError:
             task = None
         if task is None or not task.relabel_terms:
-            with_goal = "rotate" if task is None else task.name
-            raise UserError(f"algo.her: the {with_goal!r} task has no goal to relabel; hindsight relabelling is for "
-                            f"goal-conditioned tasks (task=rotate); set algo.her=null")
-        fixed = [name for name, w in task.weights.items() if w and name == "key_orientation"]
+            goal_tasks = ", ".join(f"task={name}" for name, cls in sorted(TASKS.items()) if cls.relabel_terms)
+            what = "this env" if task is None else f"the {task.name!r} task"
+            raise UserError(f"algo.her: {what} has no goal to relabel; hindsight relabelling is for "
+                            f"goal-conditioned tasks ({goal_tasks}); set algo.her=null")
+        fixed = [name for name in task.unrelabelled_terms if task.weights.get(name)]
         if fixed:
-            raise UserError(f"algo.her with task.options.weights.key_orientation={task.weights['key_orientation']}: the "
-                            f"key orientations depend on where the goal was drawn, which a relabelled goal does not "
-                            f"tell; set task.options.weights.key_orientation=0 (the goal, progress and turn_rate terms relabel)")
+            zero = " ".join(f"task.options.weights.{name}=0" for name in fixed)
+            raise UserError(f"algo.her with {', '.join(f'{n}={task.weights[n]}' for n in fixed)}: "
+                            f"{'this term depends' if len(fixed) == 1 else 'these terms depend'} on what was drawn with "
+                            f"the goal, which a relabelled goal does not tell; set {zero} (the "
+                            f"{', '.join(task.relabel_terms)} terms relabel)")
         self.task = task
         offset, self.slices = 0, {}
         for name, width in state_layout_of(env):

@@ -1,9 +1,7 @@
-# PPO with the best hyperparameters of the lift/cube study (conf/tune/lift_cube.yaml: 10 trials of
-# 80k frames; its trial 0 reached 0.316 of the steps off the palm at 80k frames over 64 episodes,
-# where the thesis's settings are at ~0.05 at 70k). The study also chose synergy=full20,
-# env.num_envs=64 and env.obs_norm=false: pass them with it (docs/results-tuning.md). It was
-# recipes.train's default for explore until 2026-12-17 (better than the thesis's settings on both
-# shared seeds at 1.5M frames), when the explore study's winner (ppo_tuned_explore) replaced it.
+# PPO with the best hyperparameters of the lift/cube study (conf/tune/lift_cube.yaml, 80k-frame
+# trials). The study also chose synergy=full20, env.num_envs=64 and env.obs_norm=false: pass them
+# with it. Kept under its own name (no longer a recipes.train default, since ppo_tuned_explore beat
+# it on explore) because runs and experiments name it; its numbers: docs/results-tuning.md.
 defaults:
   - ppo
   - _self_

@@ -1,7 +1,5 @@
 # The tuned recipe's explore entry: the best trial of the explore/cube study (conf/tune/explore_cube.yaml:
-# 11 trials of 80k frames, 5 complete and 6 pruned; docs/tuning.md, docs/results-tuning.md). Its
-# trial 10 found 11.14 distinct orientations per episode at 80k frames over 64 episodes, where the
-# thesis's settings find 6.35 at 150k and 11.88 at the full 1.5M. The study also chose
+# 80k-frame trials; docs/tuning.md; its trials and scores: docs/results-tuning.md). The study also chose
 # synergy=full20, env.num_envs=16 and env.obs_norm=true: pass them with it (exp2_cube's explore_study).
 # Unlike ppo_tuned (the lift study's winner) it keeps the thesis's 2 x 256 networks and 4096-frame
 # batches, and takes larger steps: a constant learning rate of 1.4e-3, 12 epochs of 1024-frame
