@@ -174,3 +174,50 @@ def test_cluster_launchers_compose():
     launcher = cfg.hydra.launcher
     assert "SlurmLauncher" in launcher._target_ and launcher.timeout_min == 720 and launcher.cpus_per_task == 4
 
+
+
+def test_a_recipe_file_is_read_into_each_group_and_checked(tmp_path):
+    """conf/recipe/<task>.yaml: an option name, values on top of the thesis's option or of another,
+    task values; anything else is refused with the key and the fix."""
+    from torchhand.conf import read_recipe
+    from torchhand.errors import UserError
+
+    good = tmp_path / "good.yaml"
+    good.write_text("algo: sac\nenv: {num_envs: 8}\nsynergy: {option: full20}\ntask: {options: {max_steps: 50}}\n")
+    assert read_recipe(good) == {"algo": {"option": "sac", "values": {}},
+                                 "synergy": {"option": "full20", "values": {}},
+                                 "env": {"option": "default", "values": {"num_envs": 8}},
+                                 "task": {"options": {"max_steps": 50}}}
+    unset = tmp_path / "unset.yaml"
+    unset.write_text("algo: sac\n")
+    assert read_recipe(unset)["synergy"] == {"option": "adhoc", "values": {}}  # the thesis's
+    for text, match in [("algos: sac\n", r"unknown recipe key\(s\) \['algos'\]"),
+                        ("algo: ppo_tunned\n", r"algo: 'ppo_tunned' is not an option of conf/algo"),
+                        ("env: [1, 2]\n", "env is an option of conf/env or a mapping"),
+                        ("task: lift\n", "task is a mapping of values"),
+                        ("- algo\n", "a recipe is a mapping")]:
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(text)
+        with pytest.raises(UserError, match=match):
+            read_recipe(bad)
+
+
+def test_each_shipped_recipe_file_is_what_recipes_train_composes():
+    """Every conf/recipe/<task>.yaml reaches recipes.train's config: the algo, synergy and env it
+    names, its values and its task values (the measured runs behind them: the test above)."""
+    from torchhand.conf import CONF_DIR, read_recipe
+
+    files = sorted((CONF_DIR / "recipe").glob("*.yaml"))
+    assert {f.stem for f in files} == {"lift", "explore"}
+    for path in files:
+        recipe = read_recipe(path)
+        with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+            cfg = compose("train", overrides=["run_dir=/tmp/unused", f"task={path.stem}"])
+        with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+            plain = compose("config", overrides=["run_dir=/tmp/unused", f"task={path.stem}",
+                                                 *(f"{g}={recipe[g]['option']}" for g in ("algo", "synergy", "env"))])
+        for group in ("algo", "synergy", "env"):
+            node = OmegaConf.to_container(cfg[group])
+            expected = OmegaConf.to_container(OmegaConf.merge(plain[group], recipe[group]["values"]))
+            assert node == expected, (path.stem, group)
+        assert OmegaConf.to_container(cfg.task) == OmegaConf.to_container(OmegaConf.merge(plain.task, recipe["task"]))

@@ -43,12 +43,67 @@ def task_config(cls) -> dict:
     return {"name": cls.name, "total_frames": int(cls.total_frames), "options": options, "train_options": {"schedule": None}}
 
 
+#: the groups a recipe file (``conf/recipe/<task>.yaml``) may set, besides ``task``
+RECIPE_GROUPS = tuple(THESIS_RECIPE)
+
+
+def read_recipe(path: str | Path) -> dict:
+    """A task's recipe file, checked: ``algo``, ``synergy`` and ``env`` each an option of its group
+    (``algo: ppo_tuned_lift``) or values on top of one (``env: {num_envs: 16}`` on the thesis's
+    ``default``; ``{option: <name>, ...}`` on another), and ``task`` values merged into the task.
+    Returns ``{group: {"option": name, "values": {...}}}`` and ``{"task": {...}}``.
+
+    Why one file per task, turned into entries of each group: Hydra forbids group overrides inside a
+    config chosen by interpolation (``recipe: ${task}`` with ``override /algo: ...``), and values
+    merged after the defaults would beat a group picked on the command line (``algo=sac``). As
+    ``recipe_<task>`` entries of the algo, synergy and env groups (conf/train.yaml picks them) and
+    ``task_recipe/<task>``, every choice on the command line still wins.
+
+    Examples:
+        >>> r = read_recipe(CONF_DIR / "recipe" / "explore.yaml")
+        >>> r["algo"], r["env"]
+        ({'option': 'ppo_tuned_explore', 'values': {}}, {'option': 'default', 'values': {'num_envs': 16, 'obs_norm': True}})
+    """
+    import yaml
+
+    from torchhand.errors import UserError
+
+    path = Path(path)
+    with path.open() as f:
+        data = yaml.safe_load(f) or {}
+    if not isinstance(data, dict):
+        raise UserError(f"{path}: a recipe is a mapping of {', '.join(RECIPE_GROUPS)} and task, not {type(data).__name__}")
+    unknown = set(data) - {*RECIPE_GROUPS, "task"}
+    if unknown:
+        raise UserError(f"{path}: unknown recipe key(s) {sorted(unknown)}; a recipe sets {', '.join(RECIPE_GROUPS)} "
+                         f"(an option of the group, or values on top of one) and task (values merged into the task)")
+    recipe = {}
+    for group in RECIPE_GROUPS:
+        entry = data.get(group, THESIS_RECIPE[group])
+        if isinstance(entry, str):
+            entry = {"option": entry}
+        if not isinstance(entry, dict):
+            raise UserError(f"{path}: {group} is an option of conf/{group} or a mapping of values, not {entry!r}")
+        values = dict(entry)
+        option = values.pop("option", THESIS_RECIPE[group])
+        if not (CONF_DIR / group / f"{option}.yaml").is_file():
+            raise UserError(f"{path}: {group}: {option!r} is not an option of conf/{group}")
+        recipe[group] = {"option": option, "values": values}
+    task = data.get("task", {})
+    if not isinstance(task, dict):
+        raise UserError(f"{path}: task is a mapping of values merged into the task (task: {{options: ...}}), not {task!r}")
+    recipe["task"] = task
+    return recipe
+
+
 def register_task_configs() -> list[str]:
     """Give every registered task (``torchhand.tasks.register_task``) the configs the recipes need,
     where no file provides them: ``task/<name>`` from the class (:func:`task_config`) and the
-    ``recipe_<name>`` entries of the algo, synergy and env groups (conf/train.yaml picks them), set
-    to the thesis's settings. So a task of your own is one module, with no config file; a file
-    ``conf/task/<name>.yaml`` (or a tuned ``recipe_<name>``) takes the place of the generated one.
+    ``recipe_<name>`` entries of the algo, synergy and env groups (conf/train.yaml picks them), from
+    the task's recipe file ``conf/recipe/<name>.yaml`` (:func:`read_recipe`) or, without one, the
+    thesis's settings; ``task_recipe/<name>`` where the recipe sets task values. So a task of your own
+    is one module, with no config file; a file ``conf/task/<name>.yaml`` takes the place of the
+    generated task node, and ``conf/recipe/<name>.yaml`` is the one file that tunes its recipe.
     Returns what it added (``group/name``). The recipes call it before Hydra composes.
     """
     from hydra.core.config_store import ConfigStore
@@ -60,10 +115,17 @@ def register_task_configs() -> list[str]:
         if not (CONF_DIR / "task" / f"{name}.yaml").is_file():
             store.store(group="task", name=name, node=task_config(cls))
             added.append(f"task/{name}")
+        path = CONF_DIR / "recipe" / f"{name}.yaml"
+        recipe = read_recipe(path) if path.is_file() else None
         for group, thesis in THESIS_RECIPE.items():
-            if not (CONF_DIR / group / f"recipe_{name}.yaml").is_file():
-                store.store(group=group, name=f"recipe_{name}", node={"defaults": [thesis, "_self_"]})
-                added.append(f"{group}/recipe_{name}")
+            if (CONF_DIR / group / f"recipe_{name}.yaml").is_file():
+                continue  # a hand-written entry of the group wins
+            entry = recipe[group] if recipe else {"option": thesis, "values": {}}
+            store.store(group=group, name=f"recipe_{name}", node={"defaults": [entry["option"], "_self_"], **entry["values"]})
+            added.append(f"{group}/recipe_{name}")
+        if recipe and recipe["task"] and not (CONF_DIR / "task_recipe" / f"{name}.yaml").is_file():
+            store.store(group="task_recipe", name=name, node=recipe["task"], package="task")
+            added.append(f"task_recipe/{name}")
     return added
 
 
