@@ -212,6 +212,11 @@ class Task(Transform):
         # Rewards need the step's input too; everything happens in _step and _reset.
         return next_tensordict
 
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        # outside an env (a replay buffer's sample, after its extend ran stabilize's inverse): the
+        # stored step already carries the rewards and the episode state
+        return tensordict
+
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         shape, device = observation_spec.shape, observation_spec.device
         observation_spec[keys.REWARD_TERMS] = Composite(

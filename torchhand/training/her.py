@@ -31,10 +31,18 @@ from __future__ import annotations
 import math
 
 import torch
+import torchrl
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import HERReplayBuffer, LazyTensorStorage
-from torchrl.data.replay_buffers.her import _resolve_cursor
 from torchrl.envs import ClipTransform, VecNormV2
+
+try:
+    from torchrl.data.replay_buffers.her import _resolve_cursor
+except ImportError as err:  # every torchhand import goes through here: say what changed, not just the name
+    raise ImportError(
+        f"torchrl {torchrl.__version__} has no torchrl.data.replay_buffers.her._resolve_cursor, the private helper "
+        f"torchhand/training/her.py imports (pinned by tests/test_private_torchrl.py; pyproject bounds torchrl < 0.16)"
+    ) from err
 
 from torchhand import keys
 from torchhand.errors import UserError

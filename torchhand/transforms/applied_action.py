@@ -48,6 +48,11 @@ class AppliedAction(Transform):
         self._sent = None
         return next_tensordict
 
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        # outside an env (a replay buffer's sample, after its extend ran the inverse): the stored
+        # step already carries applied_action
+        return tensordict
+
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         rest = tensordict_reset.get(keys.REST_CTRL, None)
         if rest is None:

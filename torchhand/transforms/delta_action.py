@@ -88,6 +88,11 @@ class DeltaActionClip(Transform):
         next_tensordict.set(self.target_key, tensordict.get(self.target_key).clone())
         return next_tensordict
 
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        # outside an env (a replay buffer's sample, after its extend ran the inverse): the targets
+        # are state the stored step already carries, there is nothing to recompute
+        return tensordict
+
     def _position_key(self, tensordict: TensorDictBase) -> NestedKey:
         if self.position_key is not None:
             return self.position_key

@@ -85,6 +85,11 @@ class SynergyProjection(Transform):
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         return self._call(tensordict_reset)
 
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        # outside an env (a replay buffer's sample, after its extend ran the inverse): synergy_pos
+        # from the stored step; Transform.forward would look for an _apply_transform
+        return self._call(tensordict)
+
     def _check_width(self, spec) -> None:
         if spec.shape[-1] != self.matrix.shape[0]:
             raise ValueError(
