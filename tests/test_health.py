@@ -11,7 +11,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from torchhand import make_base_env, make_env
 from torchhand.testing import NaNReward
-from torchhand.training import load_checkpoint, train
+from torchhand.training import algo_config, env_settings, load_checkpoint, run_settings, train
 from torchhand.training.health import HEALTH_SCALARS, TrainingDiverged, is_finite_state
 
 from conftest import ALL_OBJECTS, ROOT
@@ -75,7 +75,8 @@ def test_non_finite_updates_stop_the_run_and_keep_the_last_good_checkpoint(tmp_p
     with torch.no_grad():
         next(agent.actor.parameters())[0, 0] = float("nan")
     with pytest.warns(UserWarning, match="non-finite weights"):
-        assert train_module._checkpoint(cfg, train_module.Run(tmp_path), agent, env, 99_999) is None
+        assert train_module._checkpoint(run_settings(cfg), env_settings(cfg), algo_config(cfg.algo), train_module.Run(tmp_path),
+                                        agent, env, 99_999) is None
     assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["frames"] == 2048
     assert not (tmp_path / "checkpoints" / "frames_000099999.pt").exists()
 

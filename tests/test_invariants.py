@@ -364,7 +364,7 @@ def test_zoo_export_keeps_the_runs_meta_and_the_other_entries(tmp_path):
     unchanged, plus its zoo name and source; ``metrics.json`` keeps the entries already shipped;
     the source checkpoint is left as it was."""
     from torchhand import zoo
-    from torchhand.training import load_checkpoint, save_checkpoint
+    from torchhand.training import algo_config, env_settings, load_checkpoint, run_settings, save_checkpoint
     from torchhand.training.agents import make_agent
     from torchhand.training.envs import env_from_cfg, policy_keys
     from torchhand.training.train import _payload
@@ -373,7 +373,8 @@ def test_zoo_export_keeps_the_runs_meta_and_the_other_entries(tmp_path):
     env = env_from_cfg(cfg, seed=0)
     env.rollout(4, break_when_any_done=False)  # statistics away from their start
     agent = make_agent(cfg, env, *policy_keys(cfg))
-    source = save_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt", _payload(cfg, agent, env, frames=96))
+    typed = run_settings(cfg), env_settings(cfg), algo_config(cfg.algo)
+    source = save_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt", _payload(*typed, agent, env, frames=96))
     saved = load_checkpoint(source)
     assert {"critic", "obs_norm"} <= set(saved["modules"]) and saved["optimizers"] and saved["rng"]
     out = tmp_path / "zoo"

@@ -169,7 +169,7 @@ def test_init_from_starts_a_run_from_the_checkpoints_statistics(tmp_path, monkey
 
 def test_checkpoint_continues_a_run_with_its_statistics(tmp_path, monkeypatch):
     """``checkpoint=PATH`` (continue a run): its statistics are loaded and keep updating."""
-    from torchhand.training import save_checkpoint
+    from torchhand.training import algo_config, env_settings, run_settings, save_checkpoint
     from torchhand.training.agents import make_agent
     from torchhand.training.envs import policy_keys
     from torchhand.training.train import _payload, train
@@ -179,7 +179,8 @@ def test_checkpoint_continues_a_run_with_its_statistics(tmp_path, monkeypatch):
     env = env_from_cfg(cfg, seed=0)
     env.rollout(6, break_when_any_done=False)
     agent = make_agent(cfg, env, *policy_keys(cfg))
-    path = save_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt", _payload(cfg, agent, env, frames=12))
+    typed = run_settings(cfg), env_settings(cfg), algo_config(cfg.algo)
+    path = save_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt", _payload(*typed, agent, env, frames=12))
     cfg.run_dir, cfg.checkpoint = str(tmp_path / "run"), str(path)
     seen = {}
     _stop_after_loading(monkeypatch, seen)

@@ -18,10 +18,14 @@ from torchhand.checkpoint_io import (
 )
 
 
-def check_same_recipe(meta: dict, cfg) -> None:
+def check_same_recipe(meta: dict, cfg, *, algo=None) -> None:
     """Raise :class:`CheckpointMismatch` when a resumed run would continue with another algorithm,
     action space, observation normalization, number of hands or reward weights than its checkpoint
     was trained with.
+
+    ``cfg``: the run's :class:`~torchhand.training.EnvSettings` with ``algo`` (its algo's name or
+    typed settings), as ``train`` passes them, or a run's config (its ``algo``, ``synergy``,
+    ``env`` and ``task`` groups).
 
     A resume composes the config afresh from the files and the run's recorded overrides, so a
     default that changed since the run started (recipes.train's per-task recipe, conf/train.yaml)
@@ -40,11 +44,20 @@ def check_same_recipe(meta: dict, cfg) -> None:
         # the hands per batch: a recipe setting too (the explore study chose 16, ppo_tuned's 64)
         "env.num_envs": saved_env.get("num_envs"),
     }
-    now = {"algo": cfg.algo.name, "synergy": cfg.synergy.name, "env.obs_norm": cfg.env.get("obs_norm"),
-           "env.num_envs": cfg.env.get("num_envs")}
+    from torchhand.training.envs import EnvSettings
+
+    if isinstance(cfg, EnvSettings):
+        if algo is None:
+            raise TypeError("check_same_recipe(meta, EnvSettings, algo=...): the run's algo (its name or AlgoConfig) is needed")
+        now = {"algo": algo if isinstance(algo, str) else algo.name, "synergy": cfg.synergy,
+               "env.obs_norm": cfg.obs_norm, "env.num_envs": cfg.num_envs}
+        now_weights = cfg.options.get("weights", {})
+    else:  # a run's config
+        now = {"algo": cfg.algo.name, "synergy": cfg.synergy.name, "env.obs_norm": cfg.env.get("obs_norm"),
+               "env.num_envs": cfg.env.get("num_envs")}
+        now_weights = cfg.task.get("options", {}).get("weights", {})
     # the reward's weights: a resume that changed one would train another objective under the same run
     saved_weights = ((saved_cfg.get("task") or {}).get("options") or {}).get("weights") or {}
-    now_weights = cfg.task.get("options", {}).get("weights", {})
     for key, value in saved_weights.items():
         saved[f"task.options.weights.{key}"] = value
         now[f"task.options.weights.{key}"] = now_weights.get(key)

@@ -20,7 +20,7 @@ from torchhand.errors import UserError
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS, TaskAttribute
 from torchhand.training.checkpoint import run_dir_of
-from torchhand.training.envs import env_settings, obs_norm_of
+from torchhand.training.envs import EnvSettings, env_settings, obs_norm_of
 from torchhand.training.policy import EVAL_SEED_OFFSET, load_policy
 
 #: task name -> what its key metric means per episode
@@ -173,12 +173,21 @@ def _numbers(obj):
         yield float(obj)
 
 
-def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None = None):
-    """A fresh env, seeded apart from training, with the training obs normalization frozen in:
-    unbatched (``episodes=None``, videos) or a batch of ``min(episodes, env.num_envs)`` hands."""
-    settings = env_settings(cfg)
+def eval_env(settings, train_env, *, seed: int | None = None, object: str | None = None, episodes: int | None = None):
+    """A fresh env, seeded apart from training (``seed + EVAL_SEED_OFFSET``), with the training obs
+    normalization frozen in: unbatched (``episodes=None``, videos) or a batch of
+    ``min(episodes, env.num_envs)`` hands.
+
+    ``settings``: the run's :class:`~torchhand.training.EnvSettings` with ``seed`` (the run's), as
+    ``train`` passes them, or a run's config (its ``seed`` unless ``seed`` is given)."""
+    if not isinstance(settings, EnvSettings):  # a run's config
+        seed = settings.seed if seed is None else seed
+        settings = env_settings(settings)
+    elif seed is None:
+        raise TypeError("eval_env(EnvSettings, train_env, seed=...): the run's seed is needed (the evaluation's is "
+                        "seed + EVAL_SEED_OFFSET)")
     batch = settings.eval_hands(episodes)
-    env = settings.make(object=object, seed=cfg.seed + EVAL_SEED_OFFSET, batched=batch > 1, num_envs=batch)
+    env = settings.make(object=object, seed=seed + EVAL_SEED_OFFSET, batched=batch > 1, num_envs=batch)
     norm, train_norm = obs_norm_of(env), obs_norm_of(train_env)
     if norm is not None and train_norm is not None:
         norm.load_state_dict(train_norm.state_dict())
@@ -186,13 +195,22 @@ def eval_env(cfg, train_env, *, object: str | None = None, episodes: int | None 
     return env
 
 
-def evaluate_run(cfg, policy, train_env, *, episodes: int, object: str | None = None) -> dict:
-    """Trained (deterministic) vs random policy on a fresh env with the training obs normalization."""
+def evaluate_run(settings, policy, train_env, *, episodes: int, object: str | None = None,
+                 seed: int | None = None) -> dict:
+    """Trained (deterministic) vs random policy on a fresh env with the training obs normalization.
+
+    ``settings``: the run's :class:`~torchhand.training.EnvSettings` with ``seed``, or a run's
+    config (its ``task`` and, unless ``seed`` is given, its ``seed``), as :func:`eval_env` takes them."""
+    if isinstance(settings, EnvSettings):
+        if seed is None:
+            raise TypeError("evaluate_run(EnvSettings, ..., seed=...): the run's seed is needed")
+        task = settings.task
+    else:  # a run's config
+        seed, task = (settings.seed if seed is None else seed), settings.task.name
     # the random policy's actions are seeded per run too (the run's evaluation seed): with one
     # action stream for every run, a sweep's random baselines differed only through the starts
-    seed = int(cfg.seed) + EVAL_SEED_OFFSET
-    return trained_vs_random(eval_env(cfg, train_env, object=object, episodes=episodes), policy, episodes, cfg.task.name,
-                             random_seed=seed)
+    env = eval_env(settings, train_env, seed=seed, object=object, episodes=episodes)
+    return trained_vs_random(env, policy, episodes, task, random_seed=int(seed) + EVAL_SEED_OFFSET)
 
 
 class EvaluationExists(UserError):

@@ -221,9 +221,10 @@ class RunLogger:
             with _mlflow_run(self.logger):
                 mlflow.log_text(value, f"{name}.yaml")
 
-    def hparams(self, cfg: DictConfig, metrics: dict[str, float]) -> None:
-        """The flat config beside the final metrics (TensorBoard's HPARAMS tab; W&B's config and
-        summary; MLflow's params; a text file for CSV)."""
+    def hparams(self, cfg: DictConfig | Mapping, metrics: dict[str, float]) -> None:
+        """The flat config (:func:`flat_config`: a config, or the resolved one as a dict, e.g.
+        :attr:`RunSettings.config <torchhand.training.RunSettings>`) beside the final metrics
+        (TensorBoard's HPARAMS tab; W&B's config and summary; MLflow's params; a text file for CSV)."""
         if self.logger is None:
             return
         flat = flat_config(cfg)

@@ -215,8 +215,20 @@ def problems(cfg: DictConfig, rules: dict[str, Rule] | None = None) -> list[str]
         value = _select(cfg, key)
         if value is _MISSING or rule.check(value):
             continue
-        out.append(f"{key}={value!r}: {rule.allowed()}, e.g. {key}={rule.example}")
+        out.append(problem(key, value, rule))
     return out
+
+
+def problem(key: str, value, rule: Rule) -> str:
+    """The line that refuses ``key=value``: the value, what ``rule`` allows and an example."""
+    return f"{key}={value!r}: {rule.allowed()}, e.g. {key}={rule.example}"
+
+
+def refuse(found: list[str]) -> None:
+    """Raise :class:`ConfigError` listing ``found`` (lines of :func:`problem`), if any."""
+    if found:
+        head = "1 config value is not allowed" if len(found) == 1 else f"{len(found)} config values are not allowed"
+        raise ConfigError(f"{head}:\n  " + "\n  ".join(found))
 
 
 def _select(cfg: DictConfig, key: str):
@@ -232,10 +244,7 @@ def _select(cfg: DictConfig, key: str):
 def validate(cfg: DictConfig, rules: dict[str, Rule] | None = None) -> None:
     """Raise :class:`ConfigError` listing every value of ``cfg`` that ``rules`` (default
     :data:`RULES`, the training config's) does not allow."""
-    found = problems(cfg, rules)
-    if found:
-        head = "1 config value is not allowed" if len(found) == 1 else f"{len(found)} config values are not allowed"
-        raise ConfigError(f"{head}:\n  " + "\n  ".join(found))
+    refuse(problems(cfg, rules))
 
 
-__all__ = ["ConfigError", "EVALUATE_RULES", "RENDER_RULES", "RULES", "Rule", "problems", "validate"]
+__all__ = ["ConfigError", "EVALUATE_RULES", "RENDER_RULES", "RULES", "Rule", "problem", "problems", "refuse", "validate"]

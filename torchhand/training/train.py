@@ -21,6 +21,7 @@ from torchhand.errors import CheckpointNotFound, UserError, named
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS
 from torchhand.training.agents import agent_kind, make_agent
+from torchhand.training.algo_config import AlgoConfig, algo_config
 from torchhand.training.checkpoint import (
     check_compatible,
     check_same_recipe,
@@ -53,6 +54,7 @@ from torchhand.training.logging import LoggerSettings, logger_settings, make_run
 from torchhand.training.loop import run_loop
 from torchhand.training.policy import load_policy_into
 from torchhand.training.representation import FMSettings, fm_settings, make_representation
+from torchhand.training.run_settings import RunSettings, run_settings
 from torchhand.training.schema import validate
 from torchhand.training.widen import env_inputs, widen_payload
 from torchhand.transforms import state_layout_of
@@ -69,16 +71,19 @@ def report(text: str, *, stderr: bool = False) -> None:
         report_log.info(line)
 
 
-def _torch_threads(cfg, collecting: bool) -> None:
+def _torch_threads(rs: RunSettings, settings: EnvSettings, collecting: bool) -> None:
     """While the native backend collects, its rollout pool has the cores and torch (a small MLP
     forward per step) gets one thread; the gradient updates get them all."""
-    torch.set_num_threads(1 if collecting and cfg.env.backend == "native" else update_threads(cfg))
+    torch.set_num_threads(1 if collecting and settings.backend == "native" else rs.update_threads)
 
 
-def update_threads(cfg) -> int:
+def update_threads(rs: RunSettings | DictConfig) -> int:
     """The torch thread count of the gradient updates: ``torch_threads``, else every core. It is
-    what decides whether a rerun reproduces bit for bit, so provenance records it."""
-    return int(cfg.get("torch_threads") or os.cpu_count() or 1)
+    what decides whether a rerun reproduces bit for bit, so provenance records it. ``rs``: the
+    run's :class:`RunSettings` (:attr:`RunSettings.update_threads`) or its config."""
+    if isinstance(rs, RunSettings):
+        return rs.update_threads
+    return int(rs.get("torch_threads") or os.cpu_count() or 1)
 
 
 def _worker_env(settings: EnvSettings, seed: int):
@@ -87,33 +92,38 @@ def _worker_env(settings: EnvSettings, seed: int):
     return settings.make(seed=seed, training=True)
 
 
-def make_collector(cfg, env, policy, frames_left: int, frames_done: int,
-                   settings: EnvSettings | None = None) -> Collector:
+def make_collector(rs: RunSettings | DictConfig, env, policy, frames_left: int, frames_done: int,
+                   settings: EnvSettings | None = None, algo: AlgoConfig | None = None) -> Collector:
     """A TorchRL collector over ``env`` in this process, or over ``collector.num_workers`` copies of
     it in worker processes (``collector.backend``: ``process``, or ``ray`` on a Ray cluster), built
-    from ``settings`` (default: the config's)."""
-    workers = int(cfg.collector.num_workers)
-    sync = bool(cfg.collector.get("sync", True))
+    from ``settings``. ``rs``: the run's :class:`RunSettings`, with its ``settings`` and ``algo``
+    (the batch size and SAC's warm-up), as ``train`` passes them; or a run's config, whose own
+    settings are read where they are not given."""
+    if not isinstance(rs, RunSettings):  # a run's config
+        cfg = rs
+        rs, settings, algo = run_settings(cfg), settings or env_settings(cfg), algo or algo_config(cfg.algo)
+    elif settings is None or algo is None:
+        raise TypeError("make_collector(RunSettings, ...) needs the run's settings (EnvSettings) and algo (AlgoConfig)")
+    workers, sync = rs.collector.num_workers, rs.collector.sync
     common = dict(
-        frames_per_batch=cfg.algo.frames_per_batch,
+        frames_per_batch=algo.frames_per_batch,
         total_frames=frames_left,
-        init_random_frames=max(0, cfg.algo.get("init_random_frames", 0) - frames_done),
-        device=cfg.device,
+        init_random_frames=max(0, getattr(algo, "init_random_frames", 0) - frames_done),
+        device=rs.device,
         auto_register_policy_transforms=False,  # the policy needs no env transform
     )
-    if workers <= 1 and sync:
+    if rs.collector.in_process:
         return Collector(env, policy, **common)
-    if cfg.env.obs_norm:
+    if settings.obs_norm:
         what = f"collector.num_workers={workers}" if sync else "collector.sync=false"
         raise UserError(
             f"{what} with env.obs_norm=true: each worker process would keep its own normalization "
             f"statistics, which the checkpoint and the evaluation would not see; set env.obs_norm=false"
             + (" (or num_workers=1)" if sync else " (or collector.sync=true)")
         )
-    settings = settings or env_settings(cfg)
-    seed = int(cfg.seed) + frames_done
+    seed = rs.seed + frames_done
     makers = [functools.partial(_worker_env, settings, seed + 1000 * i) for i in range(workers)]
-    if cfg.collector.backend == "ray":
+    if rs.collector.backend == "ray":
         # RayCollector hands its own collectors' options through collector_kwargs (it refuses them
         # as its own keywords); Ray starts a local instance unless RAY_ADDRESS names a cluster.
         kwargs = {"auto_register_policy_transforms": common.pop("auto_register_policy_transforms")}
@@ -124,16 +134,16 @@ def make_collector(cfg, env, policy, frames_left: int, frames_done: int,
     # of stale weights: a batch is collected by the weights of one update or more before. PPO's loss
     # corrects for that through the log-probabilities stored at collection (the importance ratio),
     # as IMPALA-style learners do; how stale depends on timing, so runs do not repeat bit for bit.
-    return Collector(makers, policy, backend=cfg.collector.backend, num_collectors=workers, sync=sync, **common)
+    return Collector(makers, policy, backend=rs.collector.backend, num_collectors=workers, sync=sync, **common)
 
 
-def _transition_writer(cfg, run, env) -> TransitionWriter:
+def _transition_writer(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, env) -> TransitionWriter:
     """``collect=true``: the run's own experience, recorded as a forward-model dataset in
     ``<run_dir>/transitions`` (the thesis collected its data while training the controller). A
     resumed run appends to it; rows recorded after the last checkpoint of a killed run stay (they
     are real transitions, only not replayed)."""
-    info = {"policy": f"training ({cfg.algo.name})", "seed": int(cfg.seed), "touch": cfg.env.touch}
-    return TransitionWriter(run.transitions, state_layout_of(env), tasks=[cfg.task.name], info=info)
+    info = {"policy": f"training ({algo.name})", "seed": rs.seed, "touch": settings.touch}
+    return TransitionWriter(run.transitions, state_layout_of(env), tasks=[settings.task], info=info)
 
 
 class Run:
@@ -148,21 +158,21 @@ class Run:
         self.transitions = self.dir / "transitions"
 
 
-def _payload(cfg, agent, env, frames: int) -> dict:
+def _payload(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, agent, env, frames: int) -> dict:
     norm = obs_norm_of(env)
     modules = {name: m.state_dict() for name, m in agent.modules().items()}
     if norm is not None:
         modules["obs_norm"] = norm.state_dict()
     return {
         "meta": {
-            **layout(env, cfg.task.name, agent.representation),
-            "object": cfg.object.name,
-            "algo": cfg.algo.name,
-            "synergy": cfg.synergy.name,
+            **layout(env, settings.task, agent.representation),
+            "object": settings.object,
+            "algo": algo.name,
+            "synergy": settings.synergy,
             "frames": frames,
-            "total_frames": int(cfg.total_frames),
-            "config": OmegaConf.to_yaml(cfg),
-            "provenance": provenance(torch_threads=update_threads(cfg)),
+            "total_frames": rs.total_frames,
+            "config": rs.config_yaml,  # the resolved config: resume=true and check_same_recipe read it back
+            "provenance": provenance(torch_threads=rs.update_threads),
         },
         "modules": modules,
         "optimizers": {name: o.state_dict() for name, o in agent.optimizers().items()},
@@ -170,16 +180,16 @@ def _payload(cfg, agent, env, frames: int) -> dict:
     }
 
 
-def _resolve_start(cfg) -> tuple[Run, Path | None]:
-    if cfg.checkpoint:
-        path = Path(cfg.checkpoint)
+def _resolve_start(rs: RunSettings) -> tuple[Run, Path | None]:
+    if rs.checkpoint:
+        path = Path(rs.checkpoint)
         if not path.is_file():
             raise CheckpointNotFound(
-                f"checkpoint={cfg.checkpoint}: no checkpoint at {path}; pass a run's checkpoints/last.pt (or "
+                f"checkpoint={rs.checkpoint}: no checkpoint at {path}; pass a run's checkpoints/last.pt (or "
                 f"frames_*.pt) to continue it, zoo:<name> or init_from=PATH to start a new run from a policy")
         return Run(path.resolve().parent.parent), path  # continue in the checkpoint's own run
-    run = Run(cfg.run_dir)
-    if cfg.resume:
+    run = Run(rs.run_dir)
+    if rs.resume:
         if not run.last.is_file():
             raise CheckpointNotFound(
                 f"resume=true but there is no {run.last}; set run_dir (or hydra.run.dir) to the run to "
@@ -213,45 +223,47 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
             raise UserError(f"checkpoint={cfg.checkpoint} and init_from={cfg.init_from}: give one start, not both")
         cfg.init_from, cfg.checkpoint = cfg.checkpoint, None
         report(f"checkpoint={cfg.init_from} starts a new run from the shipped policy (as init_from={cfg.init_from})")
-    # the env, fm and logger groups typed once: what is built from them below reads these
+    # the config typed once, here: the env, fm, logger and algo groups and the run's own keys;
+    # everything below reads these, never the config
     settings, fm, log = env_settings(cfg), fm_settings(cfg), logger_settings(cfg)
+    algo, rs = algo_config(cfg.algo), run_settings(cfg)
     # what reproduces the numbers: versions, the commit imported, the update thread count
-    started_with = provenance(torch_threads=update_threads(cfg))
-    run, resume_from = _resolve_start(cfg)
-    torch.manual_seed(cfg.seed)
-    task = cfg.task.name
+    started_with = provenance(torch_threads=rs.update_threads)
+    run, resume_from = _resolve_start(rs)
+    torch.manual_seed(rs.seed)
+    task = settings.task
 
     payload = None
     if resume_from:
         # the override that named the file goes in front of any error about it
-        with named(*(("checkpoint", cfg.checkpoint) if cfg.checkpoint else ("resume", "true"))):
+        with named(*(("checkpoint", rs.checkpoint) if rs.checkpoint else ("resume", "true"))):
             payload = load_checkpoint(resume_from)
     frames = start_frames = int(payload["meta"]["frames"]) if payload else 0
     if payload:  # before anything is built: a refused resume costs nothing and names the overrides to pass
-        check_same_recipe(payload["meta"], cfg)
+        check_same_recipe(payload["meta"], settings, algo=algo)
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
-    env = env_from_cfg(settings, seed=cfg.seed + frames, training=True)  # (tests patch this name)
+    env = env_from_cfg(settings, seed=rs.seed + frames, training=True)  # (tests patch this name)
     representation = make_representation(fm, env)  # fm.mode finetune/auxiliary/self_predictive
-    agent = make_agent(cfg, env, *policy_keys(fm), representation=representation)
+    agent = make_agent(algo, env, *policy_keys(fm), representation=representation)
     current = layout(env, task, representation)
     if payload:
         check_compatible(payload["meta"], current)
         load_policy_into(payload, agent, env, with_optimizers=True)
         torch.set_rng_state(payload["rng"]["torch"])
         _load_replay(agent, run, frames)
-    elif cfg.init_from:
-        with named("init_from", cfg.init_from):
-            start = load_checkpoint(cfg.init_from)
-        if cfg.get("init_widen"):  # the policy had fewer action inputs: its actor grows to this run's
-            start = widen_payload(start, env_inputs(env), object=cfg.object.name)
-        check_compatible(start["meta"], current, source=f"init_from checkpoint {cfg.init_from}"
-                         + ("" if cfg.get("init_widen") else " (init_widen=true starts from a policy of fewer action inputs)"))
+    elif rs.init_from:
+        with named("init_from", rs.init_from):
+            start = load_checkpoint(rs.init_from)
+        if rs.init_widen:  # the policy had fewer action inputs: its actor grows to this run's
+            start = widen_payload(start, env_inputs(env), object=settings.object)
+        check_compatible(start["meta"], current, source=f"init_from checkpoint {rs.init_from}"
+                         + ("" if rs.init_widen else " (init_widen=true starts from a policy of fewer action inputs)"))
         load_policy_into(start, agent, env, with_optimizers=False)
 
-    total = int(cfg.total_frames)
+    total = rs.total_frames
     logger = make_run_logger(log, run.dir, purge_step=frames or None)
     if frames == 0:
-        logger.text("config", OmegaConf.to_yaml(cfg))
+        logger.text("config", rs.config_yaml)
     metric_key = TASKS[task].metric_key
     stats: dict[str, float] = {}
     start_time = time.perf_counter()
@@ -259,10 +271,10 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if frames < total:
         stop = GracefulStop().__enter__()  # from here a signal ends the run after a batch, with a checkpoint
         try:
-            schedule = _schedule(cfg, env, frames)
+            schedule = _schedule(rs, env, frames)
             # (it steps the env once)
-            collector = make_collector(cfg, env, agent.policy, total - frames, frames, settings)
-            hooks = _hooks(cfg, run, agent, env, logger, stop, timings, frames=frames, total=total,
+            collector = make_collector(rs, env, agent.policy, total - frames, frames, settings, algo)
+            hooks = _hooks(rs, settings, algo, run, agent, env, logger, stop, timings, frames=frames, total=total,
                            last_good=str(run.last) if resume_from else None, on_eval=on_eval, schedule=schedule)
         except BaseException:
             stop.__exit__()
@@ -271,16 +283,16 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         try:
             frames = run_loop(collector, agent, hooks, frames=frames, total=total, stats=stats,
                               stop_requested=lambda: stop.requested,
-                              on_phase=lambda phase: _torch_threads(cfg, collecting=phase == "collect"))
+                              on_phase=lambda phase: _torch_threads(rs, settings, collecting=phase == "collect"))
         finally:
             stop.__exit__()
             collector.shutdown()
     elapsed = time.perf_counter() - start_time
 
-    results = evaluate_run(cfg, agent.policy, env, episodes=cfg.eval_episodes)
-    if cfg.get("eval", {}).get("video", False):
-        _eval_video(cfg, agent.policy, env, run, logger, frames)
-    write_eval(run.eval_json, cfg.object.name, results, task=task, checkpoint=str(run.last), frames=frames,
+    results = evaluate_run(settings, agent.policy, env, episodes=rs.eval_episodes, seed=rs.seed)
+    if rs.video:
+        _eval_video(rs, settings, agent.policy, env, run, logger, frames)
+    write_eval(run.eval_json, settings.object, results, task=task, checkpoint=str(run.last), frames=frames,
                provenance=started_with)
     collect_time, update_time = timings.collect_s, timings.update_s
     final = {"frames": frames, **stats, "perf/train_s": elapsed, "perf/collect_total_s": collect_time,
@@ -290,53 +302,54 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         final[f"eval/{policy_name}/episode_reward_mean"] = res["episode_reward"]["mean"]
     evaluation = {k: v for k, v in final.items() if k.startswith(("eval/trained/", "eval/random/"))}
     logger.scalars(evaluation, frames)
-    logger.hparams(cfg, evaluation)
+    logger.hparams(rs.config, evaluation)  # the resolved config, flattened as the DictConfig was
     logger.close()
-    _summary(cfg, fm, log, run, frames, elapsed, collect_time, update_time, notes, results)
+    _summary(settings, algo, fm, log, run, frames, elapsed, collect_time, update_time, notes, results)
     return final
 
 
-def _schedule(cfg, env, frames: int) -> TaskSchedule | None:
-    """``task.train_options.schedule`` as a hook, its values already set for ``frames`` (before the
-    collector's first reset draws a goal), or ``None`` without a schedule."""
-    ramps = parse_schedule((cfg.task.get("train_options") or {}).get("schedule"))
+def _schedule(rs: RunSettings, env, frames: int) -> TaskSchedule | None:
+    """``task.train_options.schedule`` (:attr:`RunSettings.schedule`) as a hook, its values already
+    set for ``frames`` (before the collector's first reset draws a goal), or ``None`` without one."""
+    ramps = parse_schedule(rs.schedule)
     if not ramps:
         return None
-    if int(cfg.collector.num_workers) > 1 or not bool(cfg.collector.get("sync", True)):
+    if not rs.collector.in_process:
         raise UserError("task.train_options.schedule changes the task of the env in this process; collector "
                         "worker processes hold their own: set collector.num_workers=1 and collector.sync=true "
                         "(or drop the schedule)")
     return TaskSchedule(env, ramps, frames=frames)
 
 
-def _hooks(cfg, run, agent, env, logger, stop, timings, *, frames: int, total: int, last_good, on_eval,
-           schedule: TaskSchedule | None = None) -> list:
+def _hooks(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, logger, stop, timings, *,
+           frames: int, total: int, last_good, on_eval, schedule: TaskSchedule | None = None) -> list:
     """The run's hooks, in the loop's order (torchhand.training.hooks says why this order)."""
-    task = cfg.task.name
-    checkpoints = PeriodicCheckpoint(functools.partial(_checkpoint, cfg, run, agent, env), int(cfg.checkpoint_every),
-                                     frames=frames, last_good=last_good)
+    task = settings.task
+    checkpoints = PeriodicCheckpoint(functools.partial(_checkpoint, rs, settings, algo, run, agent, env),
+                                     rs.checkpoint_every, frames=frames, last_good=last_good)
     hooks = [timings, BatchStats(task)]
     if schedule is not None:
         hooks.insert(0, schedule)
-    if cfg.get("collect", False):
-        hooks.append(TransitionRecorder(_transition_writer(cfg, run, env), object=cfg.object.name, task=task))
-    if int(cfg.get("eval_every") or 0):
-        hooks.append(IntermediateEval(functools.partial(_intermediate_eval, cfg, agent.policy, env), int(cfg.eval_every),
+    if rs.collect:
+        hooks.append(TransitionRecorder(_transition_writer(rs, settings, algo, run, env), object=settings.object, task=task))
+    if rs.eval_every:
+        hooks.append(IntermediateEval(functools.partial(_intermediate_eval, rs, settings, agent.policy, env), rs.eval_every,
                                       frames=frames, log_scalars=logger.scalars, on_eval=on_eval))
     hooks += [
-        ScalarLogger(logger, int(cfg.log_every)),
+        ScalarLogger(logger, rs.log_every),
         checkpoints,
-        DivergenceGuard(agent.guard, cfg.get("max_skipped_updates", 50), checkpoints),
-        ProgressBar(total=total, initial=frames, desc=f"{task}/{cfg.object.name} {cfg.algo.name}",
-                    metric_key=TASKS[task].metric_key, enabled=bool(cfg.progress)),
-        StopOnSignal(stop, checkpoints, lambda text: report(f"{text} Resume with:\n  {resume_command(cfg, run)}", stderr=True)),
+        DivergenceGuard(agent.guard, rs.max_skipped_updates, checkpoints),
+        ProgressBar(total=total, initial=frames, desc=f"{task}/{settings.object} {algo.name}",
+                    metric_key=TASKS[task].metric_key, enabled=rs.progress),
+        StopOnSignal(stop, checkpoints, lambda text: report(f"{text} Resume with:\n  {resume_command(rs, run)}", stderr=True)),
     ]
     return hooks
 
 
-def resume_command(cfg, run) -> str:
+def resume_command(rs: RunSettings | None, run) -> str:
     """The command that continues this run where it stopped: the overrides it was started with
-    (Hydra's record of them in ``<run_dir>/.hydra/overrides.yaml``), ``resume=true`` and its directory."""
+    (Hydra's record of them in ``<run_dir>/.hydra/overrides.yaml``), ``resume=true`` and its directory.
+    Everything comes from ``run``'s directory: ``rs`` (the run's settings, or ``None``) is not read."""
     record = run.dir / ".hydra" / "overrides.yaml"
     overrides = [str(o) for o in OmegaConf.load(record)] if record.is_file() else []
     kept = [o for o in overrides if not o.startswith(("resume=", "hydra.run.dir=", "run_dir=", "checkpoint="))]
@@ -351,12 +364,12 @@ def resume_command(cfg, run) -> str:
     return " ".join([prog, *primary, *kept, "resume=true", f"hydra.run.dir={run.dir}"])
 
 
-def _checkpoint(cfg, run, agent, env, frames: int) -> str | None:
+def _checkpoint(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, frames: int) -> str | None:
     """Write the periodic checkpoint and ``last.pt``; return the path, or ``None`` (and keep the
     previous ones) when a weight or a normalization statistic is not finite."""
     import warnings
 
-    snapshot = _payload(cfg, agent, env, frames)
+    snapshot = _payload(rs, settings, algo, agent, env, frames)
     if not is_finite_state(snapshot["modules"]):
         warnings.warn(f"frames {frames}: non-finite weights or statistics; the checkpoint is not written and "
                       f"{run.last} keeps the last good one", stacklevel=2)
@@ -383,14 +396,14 @@ def _load_replay(agent, run, frames: int) -> None:
     agent.load_replay_state(state)
 
 
-def _intermediate_eval(cfg, policy, train_env) -> float:
+def _intermediate_eval(rs: RunSettings, settings: EnvSettings, policy, train_env) -> float:
     """Mean of the task's metric over ``eval_every_episodes`` deterministic episodes (``eval/metric``)."""
-    episodes = int(cfg.get("eval_every_episodes") or 32)
-    env = eval_env(cfg, train_env, episodes=episodes)
-    return evaluate_policy(env, policy, episodes, cfg.task.name)["metric"]["mean"]
+    episodes = rs.eval_every_episodes
+    env = eval_env(settings, train_env, seed=rs.seed, episodes=episodes)
+    return evaluate_policy(env, policy, episodes, settings.task)["metric"]["mean"]
 
 
-def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
+def _eval_video(rs: RunSettings, settings: EnvSettings, policy, train_env, run, logger, frames: int) -> None:
     """``eval.video=true``: episodes of the trained policy as MP4 + GIF in ``<run_dir>/videos`` and
     as an animated image ``eval/video`` in TensorBoard. A machine without offscreen OpenGL gets a
     warning, not a failed run: the training it finished is kept."""
@@ -398,13 +411,13 @@ def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
 
     from torchhand.render import HandRenderer, write_video
 
-    env = eval_env(cfg, train_env)
+    env = eval_env(settings, train_env, seed=rs.seed)
     try:
         renderer = HandRenderer(env, width=320, height=240)
     except (RuntimeError, ValueError) as err:
         warnings.warn(f"eval.video=true but no video: {err}", stacklevel=2)
         return
-    shots = renderer.episodes(policy, int(cfg.eval.video_episodes))
+    shots = renderer.episodes(policy, rs.video_episodes)
     renderer.close()
     mp4 = write_video(shots, run.dir / "videos" / f"eval_{frames:09d}.mp4")
     gif = write_video(shots[::2], run.dir / "videos" / f"eval_{frames:09d}.gif", fps=12)
@@ -412,14 +425,14 @@ def _eval_video(cfg, policy, train_env, run, logger, frames: int) -> None:
     report(f"  video: {mp4}")
 
 
-def _summary(cfg, fm: FMSettings, log: LoggerSettings, run, frames, elapsed, collect_time, update_time, notes,
-             results) -> None:
+def _summary(settings: EnvSettings, algo: AlgoConfig, fm: FMSettings, log: LoggerSettings, run, frames, elapsed,
+             collect_time, update_time, notes, results) -> None:
     fps = frames / elapsed if elapsed > 0 and collect_time > 0 else float("nan")
-    report(f"\n=== {cfg.task.name} / {cfg.object.name} / {cfg.algo.name} / synergy={cfg.synergy.name} / fm={'on' if fm.enabled else 'off'} ===")
+    report(f"\n=== {settings.task} / {settings.object} / {algo.name} / synergy={settings.synergy} / fm={'on' if fm.enabled else 'off'} ===")
     report(f"frames {frames}   time {elapsed:.0f} s   {fps:.0f} frames/s   (collect {collect_time:.0f} s, update {update_time:.0f} s)")
     if notes:
         report("fitted to the budget: " + "; ".join(notes))
-    report(f"\n{format_table(cfg.task.name, results)}\n")
+    report(f"\n{format_table(settings.task, results)}\n")
     report(f"run directory: {run.dir}\n  checkpoints: {run.checkpoints}\n  evaluation: {run.eval_json}")
     where = {"tensorboard": f"tensorboard --logdir {run.dir}", "csv": f"{run.dir / 'csv'}", "wandb": f"W&B ({log.mode or os.environ.get('WANDB_MODE', 'online')}), files in {run.dir / 'wandb'}",
              "mlflow": f"MLflow, {log.tracking_uri or 'sqlite:///' + str(run.dir / 'mlflow.db')}", "none": "(logging off)"}
