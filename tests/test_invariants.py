@@ -29,7 +29,6 @@ from torchhand.envs.constants import (
 )
 from torchhand.envs.model import RESET_MIN_HEIGHT
 from torchhand.tasks import TASKS, rewards
-from torchhand.tasks.base import EpisodeState, Task
 from torchhand.transforms import DeltaActionClip
 from torchhand.transforms.walk import transforms_of
 
@@ -194,14 +193,12 @@ KEEP = ~MASK.flatten()
 def _per_hand(obj, n, prefix, out):
     """Per-hand arrays (first dimension = the batch) of an object's attributes, task episode
     states and nested dicts included, as ``(container, key, path)``: what a transform keeps per hand."""
-    if isinstance(obj, EpisodeState):
-        obj = obj.tensors
     if not isinstance(obj, dict):
         return
     for k, v in obj.items():
         if isinstance(v, (torch.Tensor, np.ndarray)) and v.ndim >= 1 and v.shape[0] == n:
             out.append((obj, k, f"{prefix}.{k}"))
-        elif isinstance(v, (dict, EpisodeState)) and k not in ("_modules", "_parameters"):
+        elif isinstance(v, dict) and k not in ("_modules", "_parameters"):
             _per_hand(v, n, f"{prefix}.{k}", out)
 
 
@@ -220,8 +217,12 @@ def scramble(env, seed):
     """Give each transform's per-hand buffers a history a fresh reset would not recompute (bools
     flipped at random, counts raised, floats swapped between hands), the same way in every run: a
     reset that wipes the buffers of the hands it should keep then shows, even a few steps in."""
+    scramble_buffers(hand_buffers(env, physics=False), seed)
+
+
+def scramble_buffers(buffers, seed):
     generator = torch.Generator().manual_seed(seed)
-    for container, k, _ in hand_buffers(env, physics=False):
+    for container, k, _ in buffers:
         v = torch.as_tensor(container[k])
         if v.dtype == torch.bool:
             new = v ^ (torch.rand(v.shape, generator=generator) < 0.5)
@@ -232,16 +233,19 @@ def scramble(env, seed):
         container[k] = new
 
 
-def carry_scrambled_task_state(env, td):
-    """A task's episode state travels in the tensordict, and the next call reads it from there: the
-    scrambled state must be the one the tensordict carries, or the scramble would test nothing."""
-    for t in transforms_of(env):
-        if isinstance(t, Task):
-            t._store_state(td)  # what the task's own step writes
+def scramble_task_state(td, seed):
+    """The same for the tasks' episode state, which the tensordict carries (the task object keeps
+    none): the next calls read it from there."""
+    if keys.TASK_STATE in td.keys():
+        state = dict(td[keys.TASK_STATE].items())
+        scramble_buffers([(state, k, k) for k in state], seed)
+        td.set(keys.TASK_STATE, TensorDict(state, batch_size=td.batch_size))
 
 
-def _snapshot(env):
-    return {path: torch.as_tensor(container[k]).clone() for container, k, path in hand_buffers(env)}
+def _snapshot(env, td):
+    carried = dict(td[keys.TASK_STATE].items()) if keys.TASK_STATE in td.keys() else {}
+    return {**{path: torch.as_tensor(container[k]).clone() for container, k, path in hand_buffers(env)},
+            **{f"task_state.{k}": v.clone() for k, v in carried.items()}}
 
 
 def play(build, reset_some: bool, *, before=3, after=2, freeze=None):
@@ -257,10 +261,10 @@ def play(build, reset_some: bool, *, before=3, after=2, freeze=None):
     if freeze is not None:
         freeze(env)
     scramble(env, seed=1)
-    carry_scrambled_task_state(env, td)
+    scramble_task_state(td, seed=2)
     if reset_some:
         td = env.reset(td.set("_reset", MASK.clone()))
-    at_reset, buffers = td.clone(), _snapshot(env)
+    at_reset, buffers = td.clone(), _snapshot(env, td)
     steps = []
     for a in acts[before:]:
         stepped = env.step(td.set(keys.ACTION, a))

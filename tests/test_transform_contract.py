@@ -189,40 +189,66 @@ def _garbage(value: torch.Tensor) -> torch.Tensor:
     return value + (7 if not value.is_floating_point() else 1.0)
 
 
+def _per_hand_tensors(obj, n, seen=None) -> list[str]:
+    """The attributes of ``obj`` (nested containers and modules included) that hold a tensor with
+    one row per hand: per-hand state kept outside the tensordict."""
+    seen = set() if seen is None else seen
+    if id(obj) in seen:
+        return []
+    seen.add(id(obj))
+    items = vars(obj).items() if hasattr(obj, "__dict__") and not isinstance(obj, torch.Tensor) else (
+        obj.items() if isinstance(obj, dict) else [])
+    found = []
+    for k, v in items:
+        if isinstance(v, torch.Tensor) and v.ndim >= 1 and v.shape[0] == n:
+            found.append(k)
+        elif isinstance(v, (dict, torch.nn.Module)) or type(v).__module__.startswith("torchhand"):
+            found += [f"{k}.{f}" for f in _per_hand_tensors(v, n, seen)]
+    return found
+
+
 @pytest.mark.parametrize("name", TASKS)
 def test_a_task_goes_on_from_the_state_its_tensordict_carries(name):
     """A task's episode state is ``("task_state", ...)`` in the tensordict and in the env's state
-    and observation specs, and each step goes on from what its input carries: a task whose
-    attributes are overwritten with garbage before every step and reset gives the same steps."""
-    runs = []
-    for scramble in (False, True):
-        env = appended(f"task:{name}", num_envs=2, seed=3)
-        task = task_of(env)
-        generator = torch.Generator().manual_seed(0)
-        td, steps = env.reset(), []
-        for t in range(8):
-            if scramble:
-                task.state.tensors = {k: _garbage(v) for k, v in task.state.tensors.items()}
-            if t == 5:  # a partial reset, as a collector does it: the other hand keeps its state
-                td = env.reset(td.set("_reset", torch.tensor([[True], [False]])))
-                steps.append(td.exclude("_reset").clone())
-                if scramble:
-                    task.state.tensors = {k: _garbage(v) for k, v in task.state.tensors.items()}
-            action = torch.rand(env.action_spec.shape, generator=generator) * 2 - 1
-            stepped = env.step(td.set(keys.ACTION, action))
-            steps.append(stepped["next"].clone())
-            td = step_mdp(stepped)
-        runs.append(steps)
-    state_keys = set(task.episode_state_spec(torch.Size([2]), "cpu"))
+    and observation specs, and the task object keeps none of it: two envs stepped alike from the
+    same seed, one of them given another state at step 4 (its input's, scrambled), give the same
+    physics; the scrambled one's state and metric go on from what its input carried; and a step
+    whose input lacks the state is refused with an error that says what to step from."""
+    envs = [appended(f"task:{name}", num_envs=3, seed=3) for _ in range(2)]
+    task = task_of(envs[0])
+    state_keys = set(task.episode_state_spec(torch.Size([3]), "cpu"))
+    generator = torch.Generator().manual_seed(0)
+    tds, outs = [env.reset() for env in envs], [[], []]
+    for t in range(8):
+        if t == 4 and state_keys:
+            tds[1].set(keys.TASK_STATE, tds[1][keys.TASK_STATE].apply(_garbage))
+        if t == 6:  # a partial reset, as a collector does it: the other hand keeps its state
+            tds = [env.reset(td.set("_reset", torch.tensor([[True], [False], [False]]))) for env, td in zip(envs, tds)]
+        action = torch.rand(envs[0].action_spec.shape, generator=generator) * 2 - 1
+        for i, env in enumerate(envs):
+            stepped = env.step(tds[i].set(keys.ACTION, action))
+            outs[i].append(stepped["next"].clone())
+            tds[i] = step_mdp(stepped)
+    for env in envs:
+        assert _per_hand_tensors(task_of(env), 3) == [], "the task keeps per-hand state outside the tensordict"
+    for kept, scrambled in zip(*outs):
+        assert torch.equal(kept[keys.OBJECT_POSE], scrambled[keys.OBJECT_POSE])  # same physics
     if not state_keys:
-        assert keys.TASK_STATE not in env.full_state_spec.keys() and keys.TASK_STATE not in steps[0].keys()
+        assert keys.TASK_STATE not in envs[0].full_state_spec.keys() and keys.TASK_STATE not in outs[0][0].keys()
         return
-    assert set(env.full_state_spec[keys.TASK_STATE].keys()) == state_keys
-    assert set(env.observation_spec[keys.TASK_STATE].keys()) == state_keys
-    for t, (kept, scrambled) in enumerate(zip(*runs)):
+    assert set(envs[0].full_state_spec[keys.TASK_STATE].keys()) == state_keys
+    assert set(envs[0].observation_spec[keys.TASK_STATE].keys()) == state_keys
+    for t, (kept, scrambled) in enumerate(zip(*outs)):
         assert set(kept[keys.TASK_STATE].keys()) == state_keys
-        for key in kept.keys(True, True):
-            assert torch.equal(kept[key], scrambled[key]), f"{name}: step {t}: next/{key}"
+        same = torch.equal(kept[keys.TASK_STATE, "count"], scrambled[keys.TASK_STATE, "count"])
+        # before step 4 the two runs are one; from it the scrambled count (+7) goes on in its
+        # output, for the hand the reset at step 6 restarted too until then, and for the other after
+        assert same == (t < 4), f"{name}: step {t}: the count does not follow the input's state"
+    restarted, kept_on = outs[1][6][keys.TASK_STATE, "count"], outs[0][6][keys.TASK_STATE, "count"]
+    assert torch.equal(restarted[0], kept_on[0]) and not torch.equal(restarted[1], kept_on[1])
+    bare = envs[0].reset().exclude(keys.TASK_STATE)
+    with pytest.raises(KeyError, match="step_mdp"):
+        envs[0].step(bare.set(keys.ACTION, torch.zeros(envs[0].action_spec.shape)))
 
 
 @pytest.mark.parametrize("name", sorted(FROM_STORAGE))

@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from torchrl.data import Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs import Transform
 
@@ -41,10 +41,11 @@ class Task(Transform):
     tensordict, declared in the env's state and observation specs, as TorchRL's own stateful
     transforms keep theirs: a step reads it from its input and writes it to ``"next"``, so
     ``step_mdp`` carries it, ``SerialEnv`` and ``ParallelEnv`` ship it to their workers, and a
-    tensordict saved mid-episode (or edited by hand) is where the next step goes on from. The
-    subclasses work on :attr:`state` (an :class:`EpisodeState`), which each call fills from its
-    input; a call whose input does not carry the state (a tensordict built by hand without it)
-    goes on from the state of the last call.
+    tensordict saved mid-episode (or edited by hand) is where the next step goes on from. The task
+    object keeps none of it: each call copies the state its input carries to its output, and the
+    subclasses work on that copy through :meth:`episode_state` (an :class:`EpisodeState` over the
+    output tensordict). A step whose input lacks the state (a tensordict built by hand, or
+    ``env.rand_step()`` without one) is refused with a clear error rather than guessed.
     """
 
     name: ClassVar[str]
@@ -102,7 +103,6 @@ class Task(Transform):
         self.drop_threshold = hand.drop_threshold if drop_threshold is None else float(drop_threshold)
         if self.drop_threshold <= 0:
             raise ValueError(f"drop_threshold={drop_threshold} must be > 0 (metres below the resting height)")
-        self.state = EpisodeState()
 
     def schedule_names(self) -> list[str]:
         """What :meth:`set_scheduled` takes: ``weights.<term>`` for every term, then :attr:`schedulable`."""
@@ -142,16 +142,23 @@ class Task(Transform):
         raise NotImplementedError
 
     def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
-        """Reset the episode state of the envs in ``mask`` and write the task's observations."""
+        """Reset the episode state of the envs in ``mask`` (``self.episode_state(tensordict_reset)``
+        holds what the other envs carry) and write the task's observations."""
 
     def episode_state_spec(self, shape: torch.Size, device) -> dict[str, TensorSpec]:
         """The specs of the episode state the task keeps, by name (``("task_state", name)`` in the
         tensordict), each shaped ``[*shape, ...]``; empty for a task without episode state."""
         return {}
 
-    def _metric(self) -> torch.Tensor | None:
-        """Current metric per env, ``[*batch, 1]`` (``None`` when another transform writes it)."""
+    def _metric(self, tensordict: TensorDictBase) -> torch.Tensor | None:
+        """Current metric per env, ``[*batch, 1]``, from the call's output ``tensordict`` (its
+        episode state included); ``None`` when another transform writes it."""
         return None
+
+    def episode_state(self, tensordict: TensorDictBase) -> EpisodeState:
+        """The episode state ``tensordict`` carries (``("task_state", name)`` entries), to read and
+        write by name: what :meth:`_terms` and :meth:`_reset_episode` work on, on the call's output."""
+        return EpisodeState(tensordict)
 
     def metric_spec(self, shape: torch.Size, device) -> object | None:
         return Unbounded(shape=(*shape, 1), dtype=torch.int64, device=device)
@@ -161,21 +168,23 @@ class Task(Transform):
         height = next_tensordict.get(keys.OBJECT_POSE)[..., 2:3]
         return rewards.dropped(height, self.rest_height, self.drop_threshold)
 
-    def _load_state(self, tensordict: TensorDictBase | None) -> None:
-        carried = None if tensordict is None else tensordict.get(keys.TASK_STATE, None)
+    def _carry_state(self, source: TensorDictBase | None, target: TensorDictBase, *, required: bool) -> None:
+        """Copy the episode state ``source`` carries into ``target`` (the call's output), which the
+        call then changes: a copy, because ``source`` is the caller's (a collector's buffers, a
+        tensordict kept to replay from) and must not change with the output."""
+        carried = None if source is None else source.get(keys.TASK_STATE, None)
         if carried is not None:
-            for name, value in carried.items():
-                self.state[name] = value
-
-    def _store_state(self, tensordict: TensorDictBase) -> None:
-        if self.state.tensors:
-            # copies: the tensordict is the caller's to change in place (a collector's buffers, an
-            # edit by hand), and the state a call without it goes on from must not change with it
-            tensordict.set(keys.TASK_STATE, TensorDict({k: v.clone() for k, v in self.state.tensors.items()},
-                                                       batch_size=tensordict.batch_size, device=tensordict.device))
+            target.set(keys.TASK_STATE, carried.clone())
+        elif required and self.episode_state_spec(target.batch_size, target.device):
+            names = ", ".join(self.episode_state_spec(target.batch_size, target.device))
+            raise KeyError(
+                f"{type(self).__name__}: the input has no {keys.TASK_STATE!r} entry (this task's episode state: "
+                f"{names}). Step from the tensordict env.reset() returned, or step_mdp() of the last step, as "
+                f"env.rollout() and TorchRL's collectors do; a tensordict built by hand must carry it."
+            )
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        self._load_state(tensordict)
+        self._carry_state(tensordict, next_tensordict, required=True)
         dropped = self.dropped(next_tensordict)
         terms = self._terms(tensordict, next_tensordict, dropped)
         reward = sum(self.weights[name] * value for name, value in terms.items())
@@ -187,7 +196,6 @@ class Task(Transform):
         next_tensordict.set(keys.TERMINATED, terminated)
         next_tensordict.set(keys.DONE, next_tensordict.get(keys.DONE) | terminated)
         self._write_metric(next_tensordict)
-        self._store_state(next_tensordict)
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
@@ -196,18 +204,21 @@ class Task(Transform):
             follow_env_seed(self)
         device = tensordict_reset.device
         mask = reset_mask(tensordict, tensordict_reset.batch_size, device)
-        self._load_state(tensordict)  # the hands outside ``mask`` go on with the state they carry
+        # The hands outside ``mask`` go on with the state they carry. A reset need not see it:
+        # TorchRL's rollouts and collectors reset with the ``_reset`` keys alone
+        # (``select_reset_only``) and keep the input's values for the hands not reset, so what
+        # this call writes for those is dropped; a first reset carries none.
+        self._carry_state(tensordict, tensordict_reset, required=False)
         self._reset_episode(tensordict_reset, mask)
         shape = (*tensordict_reset.batch_size, 1)
         for name in self.default_weights:
             tensordict_reset.set(keys.reward_term(name), torch.zeros(shape, device=device))
         tensordict_reset.set(keys.DROPPED, torch.zeros(shape, dtype=torch.bool, device=device))
         self._write_metric(tensordict_reset)
-        self._store_state(tensordict_reset)
         return tensordict_reset
 
     def _write_metric(self, tensordict: TensorDictBase) -> None:
-        metric = self._metric()
+        metric = self._metric(tensordict)
         if metric is not None:
             tensordict.set(self.metric_key, metric.clone())
 
@@ -262,20 +273,49 @@ def task_of(env) -> Task:
 
 
 class EpisodeState:
-    """Per-env tensors a task keeps across steps, created at the first reset with the env's batch shape."""
+    """A task's per-env episode state in a tensordict: its ``("task_state", name)`` entries, each
+    ``[*batch, ...]``, read and written by name. A view: it holds nothing but the tensordict.
 
-    def __init__(self):
-        self.tensors: dict[str, torch.Tensor] = {}
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> td = TensorDict({}, batch_size=[3])
+        >>> state = EpisodeState(td)
+        >>> state.ensure("count", (3, 1), torch.int64, 0).sum().item()
+        0
+        >>> state["count"] = state["count"] + 2
+        >>> td["task_state", "count"].flatten().tolist(), "count" in state
+        ([2, 2, 2], True)
+    """
+
+    def __init__(self, tensordict: TensorDictBase):
+        self._tensordict = tensordict
 
     def ensure(self, name: str, shape: torch.Size, dtype=torch.float32, fill=0, device=None) -> torch.Tensor:
-        t = self.tensors.get(name)
-        if t is None or t.shape != shape or (device is not None and t.device != torch.device(device)):
+        """The entry ``name``, created filled with ``fill`` where the tensordict has none (a first
+        reset) or one of another shape or device."""
+        t = self.get(name)
+        if t is None or t.shape != torch.Size(shape) or (device is not None and t.device != torch.device(device)):
             t = torch.full(shape, fill, dtype=dtype, device=device)
-            self.tensors[name] = t
+            self[name] = t
         return t
 
+    def get(self, name: str, default=None) -> torch.Tensor | None:
+        return self._tensordict.get((keys.TASK_STATE, name), default)
+
+    @property
+    def tensors(self) -> dict[str, torch.Tensor]:
+        """The entries, by name (empty where the tensordict carries no state)."""
+        carried = self._tensordict.get(keys.TASK_STATE, None)
+        return {} if carried is None else dict(carried.items())
+
+    def __contains__(self, name: str) -> bool:
+        return self.get(name) is not None
+
     def __getitem__(self, name: str) -> torch.Tensor:
-        return self.tensors[name]
+        value = self.get(name)
+        if value is None:
+            raise KeyError(f"no episode state {name!r} in the tensordict (it carries: {', '.join(self.tensors) or 'none'})")
+        return value
 
     def __setitem__(self, name: str, value: torch.Tensor) -> None:
-        self.tensors[name] = value
+        self._tensordict.set((keys.TASK_STATE, name), value)

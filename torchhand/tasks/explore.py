@@ -111,30 +111,31 @@ class ExploreTask(Task):
         }
 
     def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
-        batch = tensordict_reset.batch_size
+        batch, state = tensordict_reset.batch_size, self.episode_state(tensordict_reset)
         quat = tensordict_reset.get(keys.OBJECT_POSE)[..., 3:]
-        visited = self.state.ensure("visited", (*batch, self.n_words), torch.int64, 0, device=quat.device)
-        claimed = self.state.ensure("claimed", (*batch, len(KEY_TURNS)), torch.bool, False, device=quat.device)
-        count = self.state.ensure("count", (*batch, 1), torch.int64, 0, device=quat.device)
-        targets = self.state.ensure("targets", (*batch, len(KEY_TURNS), 4), device=quat.device)
+        visited = state.ensure("visited", (*batch, self.n_words), torch.int64, 0, device=quat.device)
+        claimed = state.ensure("claimed", (*batch, len(KEY_TURNS)), torch.bool, False, device=quat.device)
+        count = state.ensure("count", (*batch, 1), torch.int64, 0, device=quat.device)
+        targets = state.ensure("targets", (*batch, len(KEY_TURNS), 4), device=quat.device)
         m = mask.unsqueeze(-1)
         first, _ = mark_visited(torch.zeros_like(visited), rewards.orientation_bin(quat).unsqueeze(-1))
-        self.state["visited"] = torch.where(m, first, visited)
-        self.state["claimed"] = claimed & ~m
-        self.state["count"] = torch.where(m, torch.ones_like(count), count)
-        self.state["targets"] = torch.where(m.unsqueeze(-1), key_orientations(quat), targets)
+        state["visited"] = torch.where(m, first, visited)
+        state["claimed"] = claimed & ~m
+        state["count"] = torch.where(m, torch.ones_like(count), count)
+        state["targets"] = torch.where(m.unsqueeze(-1), key_orientations(quat), targets)
 
     def _terms(self, tensordict, next_tensordict, dropped):
+        state = self.episode_state(next_tensordict)
         quat = next_tensordict.get(keys.OBJECT_POSE)[..., 3:]
         alive = ~dropped
         cell = rewards.orientation_bin(quat).unsqueeze(-1)
-        marked, new = mark_visited(self.state["visited"], cell)
+        marked, new = mark_visited(state["visited"], cell)
         new = new & alive  # a drop's cell is not paid, nor kept
-        self.state["visited"] = torch.where(alive, marked, self.state["visited"])
-        self.state["count"] = self.state["count"] + new.to(torch.int64)
-        reached = rewards.newly_reached(quat, self.state["targets"], self.state["claimed"], self.key_tolerance)
+        state["visited"] = torch.where(alive, marked, state["visited"])
+        state["count"] = state["count"] + new.to(torch.int64)
+        reached = rewards.newly_reached(quat, state["targets"], state["claimed"], self.key_tolerance)
         reached = reached & alive
-        self.state["claimed"] = self.state["claimed"] | reached
+        state["claimed"] = state["claimed"] | reached
         return {
             "novelty": new.float(),
             "key_90": reached[..., :6].sum(-1, keepdim=True).float(),
@@ -142,5 +143,5 @@ class ExploreTask(Task):
             "drop": dropped.float(),
         }
 
-    def _metric(self):
-        return self.state.tensors.get("count")
+    def _metric(self, tensordict):
+        return self.episode_state(tensordict).get("count")

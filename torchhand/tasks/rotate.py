@@ -148,24 +148,24 @@ class RotateTask(Task):
         return goal, keys_q, valid
 
     def _reset_episode(self, tensordict_reset: TensorDictBase, mask: torch.Tensor) -> None:
-        batch = tensordict_reset.batch_size
+        batch, state = tensordict_reset.batch_size, self.episode_state(tensordict_reset)
         quat = tensordict_reset.get(keys.OBJECT_POSE)[..., 3:]
-        goal = self.state.ensure("goal", (*batch, 4), device=quat.device)
-        key_q = self.state.ensure("keys", (*batch, self.n_keys, 4), device=quat.device)
-        pending = self.state.ensure("pending", (*batch, self.n_keys), torch.bool, False, device=quat.device)
-        count = self.state.ensure("count", (*batch, 1), torch.int64, 0, device=quat.device)
-        since = self.state.ensure("since", (*batch, 1), torch.int64, 0, device=quat.device)
+        goal = state.ensure("goal", (*batch, 4), device=quat.device)
+        key_q = state.ensure("keys", (*batch, self.n_keys, 4), device=quat.device)
+        pending = state.ensure("pending", (*batch, self.n_keys), torch.bool, False, device=quat.device)
+        count = state.ensure("count", (*batch, 1), torch.int64, 0, device=quat.device)
+        since = state.ensure("since", (*batch, 1), torch.int64, 0, device=quat.device)
         joints = tensordict_reset.get(keys.JOINT_POS)
-        start = self.state.ensure("start_joints", joints.shape, joints.dtype, 0, device=quat.device)
+        start = state.ensure("start_joints", joints.shape, joints.dtype, 0, device=quat.device)
         new_goal, new_keys, valid = self._new_goals(quat)
         m = mask.unsqueeze(-1)
-        self.state["goal"] = torch.where(m, new_goal, goal)
-        self.state["keys"] = torch.where(m.unsqueeze(-1), new_keys, key_q)
-        self.state["pending"] = torch.where(m, valid, pending)
-        self.state["count"] = torch.where(m, torch.zeros_like(count), count)
-        self.state["since"] = torch.where(m, torch.zeros_like(since), since)
-        self.state["start_joints"] = torch.where(m, joints, start)
-        tensordict_reset.set(keys.GOAL_QUAT, self.state["goal"].clone())
+        state["goal"] = torch.where(m, new_goal, goal)
+        state["keys"] = torch.where(m.unsqueeze(-1), new_keys, key_q)
+        state["pending"] = torch.where(m, valid, pending)
+        state["count"] = torch.where(m, torch.zeros_like(count), count)
+        state["since"] = torch.where(m, torch.zeros_like(since), since)
+        state["start_joints"] = torch.where(m, joints, start)
+        tensordict_reset.set(keys.GOAL_QUAT, state["goal"].clone())
 
     def episode_state_spec(self, shape, device):
         """The goal and its keys (``pending``: the keys still to be paid), the goals reached
@@ -193,31 +193,32 @@ class RotateTask(Task):
         return {k: torch.where(moved, torch.zeros_like(v), v.clamp(-self.max_rate, self.max_rate)) for k, v in out.items()}
 
     def _terms(self, tensordict, next_tensordict, dropped):
+        state = self.episode_state(next_tensordict)
         quat = next_tensordict.get(keys.OBJECT_POSE)[..., 3:]
         alive = ~dropped
         # "pending" marks the keys still to be paid; newly_reached wants the claimed ones.
-        reached = rewards.newly_reached(quat, self.state["keys"], ~self.state["pending"], self.tolerance) & alive
-        pending = self.state["pending"] & ~reached
+        reached = rewards.newly_reached(quat, state["keys"], ~state["pending"], self.tolerance) & alive
+        pending = state["pending"] & ~reached
         # no progress across a drop or a physics restart (the object was moved, not turned)
         moved = dropped | next_tensordict.get(keys.SIM_RESET, torch.zeros_like(dropped))
         before_quat = tensordict.get(keys.OBJECT_POSE)[..., 3:]
-        rates = self._rates(before_quat, quat, self.state["goal"], moved)
-        goal_terms = self.goal_terms(before_quat, quat, self.state["goal"], dropped=dropped, moved=moved, rates=rates)
+        rates = self._rates(before_quat, quat, state["goal"], moved)
+        goal_terms = self.goal_terms(before_quat, quat, state["goal"], dropped=dropped, moved=moved, rates=rates)
         # the targets the physics received this step against the last step's (AppliedAction's)
         applied = tensordict.get(keys.ACTION)
         previous = tensordict.get(keys.APPLIED_ACTION, None)
         action_rate = (torch.zeros_like(goal_terms["progress"]) if previous is None or previous.shape != applied.shape
                        else (applied - previous).pow(2).sum(-1, keepdim=True))
-        pose = (next_tensordict.get(keys.JOINT_POS) - self.state["start_joints"]).pow(2).sum(-1, keepdim=True)
+        pose = (next_tensordict.get(keys.JOINT_POS) - state["start_joints"]).pow(2).sum(-1, keepdim=True)
         at_goal = goal_terms["goal"].bool()
         new_goal, new_keys, valid = self._new_goals(quat)
-        self.state["goal"] = torch.where(at_goal, new_goal, self.state["goal"])
-        self.state["keys"] = torch.where(at_goal.unsqueeze(-1), new_keys, self.state["keys"])
-        self.state["pending"] = torch.where(at_goal, valid, pending)
-        self.state["count"] = self.state["count"] + at_goal.to(torch.int64)
+        state["goal"] = torch.where(at_goal, new_goal, state["goal"])
+        state["keys"] = torch.where(at_goal.unsqueeze(-1), new_keys, state["keys"])
+        state["pending"] = torch.where(at_goal, valid, pending)
+        state["count"] = state["count"] + at_goal.to(torch.int64)
         # steps since the last goal (or the episode's start): goal_timeout's clock
-        self.state["since"] = torch.where(at_goal, torch.zeros_like(self.state["since"]), self.state["since"] + 1)
-        next_tensordict.set(keys.GOAL_QUAT, self.state["goal"].clone())
+        state["since"] = torch.where(at_goal, torch.zeros_like(state["since"]), state["since"] + 1)
+        next_tensordict.set(keys.GOAL_QUAT, state["goal"].clone())
         return {
             "key_orientation": reached.sum(-1, keepdim=True).float(),
             "drop": dropped.float(),
@@ -247,13 +248,13 @@ class RotateTask(Task):
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         next_tensordict = super()._step(tensordict, next_tensordict)
         if self.goal_timeout is not None:
-            timed_out = self.state["since"] >= self.goal_timeout
+            timed_out = self.episode_state(next_tensordict)["since"] >= self.goal_timeout
             next_tensordict.set(keys.TRUNCATED, next_tensordict.get(keys.TRUNCATED) | timed_out)
             next_tensordict.set(keys.DONE, next_tensordict.get(keys.DONE) | timed_out)
         return next_tensordict
 
-    def _metric(self):
-        return self.state.tensors.get("count")
+    def _metric(self, tensordict):
+        return self.episode_state(tensordict).get("count")
 
     def _set_scheduled(self, name: str, value: float) -> None:
         _check_goal_range(self.min_turn, value if name == "max_turn" else self.max_turn,
