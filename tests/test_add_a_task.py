@@ -42,7 +42,7 @@ def hold_task():
     finally:  # the registry and Hydra's store are process-wide: leave them as the other tests expect
         TASKS.pop(HoldTask.name, None)
         store = ConfigStore.instance().repo
-        for group in ("task", "algo", "synergy", "env"):
+        for group in ("task", "task_defaults", "algo", "synergy", "env"):
             for name in (f"{HoldTask.name}.yaml", f"recipe_{HoldTask.name}.yaml"):
                 store.get(group, {}).pop(name, None)
 
@@ -83,17 +83,29 @@ def test_register_task_refuses_what_is_not_a_task():
         register_task(Clash)
 
 
+def _leaves(node: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in node.items():
+        out.update(_leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
 @pytest.mark.parametrize("task", ALL_TASKS)
-def test_a_thesis_task_config_file_agrees_with_its_class(task):
-    """conf/task/<task>.yaml spells out the options for users to see and override; every value it
-    shares with the class (the generated node) must be the class's, so the two cannot drift."""
-    generated = task_config(TASKS[task])
+def test_a_thesis_task_config_file_sets_only_what_differs_from_its_class(task):
+    """conf/task/<task>.yaml starts from the class's node (``task_defaults/<task>``) and sets
+    only what differs from it, so the two cannot drift; what Hydra composes for ``task=<task>`` is
+    the class's node with the file's changes, every option the class has among them."""
+    from hydra import compose, initialize_config_dir
+
     written = OmegaConf.to_container(OmegaConf.load(ROOT / "conf" / "task" / f"{task}.yaml"))
-    assert written["name"] == generated["name"] and written["total_frames"] == generated["total_frames"]
-    shared = set(written["options"]) & set(generated["options"])
-    assert {k: written["options"][k] for k in shared} == {k: generated["options"][k] for k in shared}
-    own = set(generated["options"]) - set(inspect.signature(Task.__init__).parameters)  # drop_threshold: every task's
-    assert own <= set(written["options"]) | set(written.get("train_options") or {}), "the file lacks options the class has"
+    assert written.pop("defaults") == [f"/task_defaults/{task}@_here_", "_self_"]
+    generated = task_config(TASKS[task])
+    class_values = _leaves(generated)
+    repeated = {k: v for k, v in _leaves(written).items() if class_values.get(k, object()) == v}
+    assert not repeated, f"conf/task/{task}.yaml repeats the class's values {repeated}: drop them"
+    with initialize_config_dir(str(ROOT / "conf"), version_base=None):
+        composed = OmegaConf.to_container(compose("config", overrides=[f"task={task}"]).task)
+    assert composed == OmegaConf.to_container(OmegaConf.merge(generated, written))
 
 
 def test_the_generated_nodes_are_what_files_would_hold():

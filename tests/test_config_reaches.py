@@ -118,6 +118,7 @@ REACHES: dict[str, Reach | NotEnv] = {
     "task.options.randomize_orientation": Reach(lambda default, _: not default, _reset_option("randomize_orientation")),
     "task.options.initial_wrist": Reach([0.1, -0.2], _reset_option("initial_wrist")),
     "task.options.max_steps": Reach(37, lambda env: _one(env, StepCounter).max_steps),
+    "task.options.drop_threshold": Reach(0.02, lambda env: _task(env).drop_threshold),
     "task.options.weights": Reach(lambda default, _: {k: 2 * v + 1 for k, v in default.items()}, lambda env: dict(_task(env).weights)),
     "task.options.key_tolerance": Reach(0.25, lambda env: _task(env).key_tolerance),
     "task.options.height_ref": Reach(0.3, lambda env: _task(env).height_ref),

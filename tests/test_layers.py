@@ -71,17 +71,43 @@ def test_a_planted_upward_import_breaks_the_contract(tmp_path):
     assert "torchhand.tasks.lift -> torchhand.training.policy" in out.stdout
 
 
-def test_names_that_moved_still_work_with_a_warning():
+def test_importing_the_core_loads_no_application_module():
+    """``import torchhand.geometry`` runs the package's ``__init__`` first: in a fresh interpreter,
+    neither it nor ``import torchhand`` loads the training layer, Hydra or OmegaConf; the
+    application names the package offers (``torchhand.load_policy``) load when first used."""
+    import sys
+
+    code = ("import sys, {mod}; app = {app!r}; "
+            "print(sorted({{m for m in sys.modules if m.split('.')[0] in ('hydra', 'omegaconf') "
+            "or m.split('.')[:2] in [['torchhand', a] for a in app]}}))")
+    app = tuple(a for a in APPLICATION if a != "_compat")  # the package's own shim for moved names, which it runs
+    for mod in ("torchhand.geometry", "torchhand", "torchhand.tasks", "torchhand.transforms"):
+        out = subprocess.run([sys.executable, "-c", code.format(mod=mod, app=app)], cwd=ROOT,
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-2000:]
+        assert out.stdout.strip().splitlines()[-1] == "[]", f"import {mod} loads {out.stdout.strip()}"
     import torchhand
+    from torchhand.training.policy import LoadedPolicy, load
+
+    assert torchhand.load_policy is load and torchhand.LoadedPolicy is LoadedPolicy
+    assert {"load_policy", "LoadedPolicy"} <= set(dir(torchhand))
+    with pytest.raises(AttributeError, match="no attribute 'nothing_here'"):
+        torchhand.nothing_here
+
+
+def test_names_that_moved_still_work_with_a_warning(monkeypatch):
+    import torchhand
+    import torchhand.training.collect
     from torchhand.envs import make_env
-    from torchhand.training.collect import collect_from_cfg
 
     with pytest.warns(FutureWarning, match="torchhand.make_env"):
         env = make_env("lift", "cube")
     assert env.action_spec.shape == torchhand.make_env("lift", "cube").action_spec.shape
     import torchhand.data
 
-    assert torchhand.data.collect_from_cfg.__wrapped__ is collect_from_cfg
+    monkeypatch.setattr(torchhand.training.collect, "collect_from_cfg", lambda *a, **k: ("called", a, k))
+    with pytest.warns(FutureWarning, match="torchhand.training.collect.collect_from_cfg"):
+        assert torchhand.data.collect_from_cfg(1, seed=2) == ("called", (1,), {"seed": 2})
     from torchhand.training import evaluate
 
     with pytest.warns(FutureWarning, match="moved to torchhand.training.evaluate.evaluate_checkpoint"):

@@ -22,13 +22,17 @@ _SIMPLE = (bool, int, float, str, type(None))
 def task_config(cls) -> dict:
     """The ``task`` group's node for a task class, from what the class declares: its name, frame
     budget, reset distribution and episode length (``env_defaults``), its constructor's keyword
-    defaults and its default weights (what ``conf/task/<name>.yaml`` spells out for the thesis's tasks).
+    defaults and its default weights under ``options``, its :attr:`~torchhand.tasks.Task.train_only_options`
+    under ``train_options``. :func:`register_task_configs` stores it as ``task_defaults/<name>``,
+    on which ``conf/task/<name>.yaml`` sets only what differs.
 
     Examples:
-        >>> from torchhand.tasks import LiftTask
+        >>> from torchhand.tasks import LiftTask, RotateTask
         >>> node = task_config(LiftTask)
         >>> node["name"], node["total_frames"], node["options"]["max_steps"], node["options"]["weights"]["drop"]
         ('lift', 700000, 100, -10.0)
+        >>> task_config(RotateTask)["train_options"]
+        {'goal_timeout': None, 'schedule': None}
     """
     options = dict(cls.env_defaults)
     for klass in reversed(cls.__mro__):
@@ -38,9 +42,15 @@ def task_config(cls) -> dict:
         for name, p in inspect.signature(init).parameters.items():
             if p.kind is p.KEYWORD_ONLY and name not in ("seed", "weights") and isinstance(p.default, _SIMPLE):
                 options[name] = p.default
+    if cls.has_goal:  # how make_env shows the goal to the policy (docs/tasks.md): in the state, as the thesis
+        from torchhand.make import make_env
+
+        options.update(goal_in_state=True, goal_obs=inspect.signature(make_env).parameters["goal_obs"].default)
     options["weights"] = dict(cls.default_weights)
-    # the training-only settings: a schedule (torchhand.training.hooks.TaskSchedule), none
-    return {"name": cls.name, "total_frames": int(cls.total_frames), "options": options, "train_options": {"schedule": None}}
+    train_options = {name: options.pop(name) for name in cls.train_only_options if name in options}
+    # and a schedule (torchhand.training.hooks.TaskSchedule applies it), none by default
+    train_options["schedule"] = None
+    return {"name": cls.name, "total_frames": int(cls.total_frames), "options": options, "train_options": train_options}
 
 
 #: the groups a recipe file (``conf/recipe/<task>.yaml``) may set, besides ``task``
@@ -98,12 +108,14 @@ def read_recipe(path: str | Path) -> dict:
 
 def register_task_configs() -> list[str]:
     """Give every registered task (``torchhand.tasks.register_task``) the configs the recipes need,
-    where no file provides them: ``task/<name>`` from the class (:func:`task_config`) and the
+    where no file provides them: ``task_defaults/<name>`` from the class (:func:`task_config`),
+    always, and ``task/<name>`` on it where no ``conf/task/<name>.yaml`` does (a file starts from
+    it too: ``defaults: [/task_defaults/<name>@_here_, _self_]``, then what differs); the
     ``recipe_<name>`` entries of the algo, synergy and env groups (conf/train.yaml picks them), from
     the task's recipe file ``conf/recipe/<name>.yaml`` (:func:`read_recipe`) or, without one, the
     thesis's settings; ``task_recipe/<name>`` where the recipe sets task values. So a task of your own
-    is one module, with no config file; a file ``conf/task/<name>.yaml`` takes the place of the
-    generated task node, and ``conf/recipe/<name>.yaml`` is the one file that tunes its recipe.
+    is one module, with no config file; a file ``conf/task/<name>.yaml`` holds what its config
+    changes from the class, and ``conf/recipe/<name>.yaml`` is the one file that tunes its recipe.
     Returns what it added (``group/name``). The recipes call it before Hydra composes.
     """
     from hydra.core.config_store import ConfigStore
@@ -112,8 +124,10 @@ def register_task_configs() -> list[str]:
 
     store, added = ConfigStore.instance(), []
     for name, cls in TASKS.items():
+        store.store(group="task_defaults", name=name, node=task_config(cls))
+        added.append(f"task_defaults/{name}")
         if not (CONF_DIR / "task" / f"{name}.yaml").is_file():
-            store.store(group="task", name=name, node=task_config(cls))
+            store.store(group="task", name=name, node={"defaults": [f"/task_defaults/{name}@_here_", "_self_"]})
             added.append(f"task/{name}")
         path = CONF_DIR / "recipe" / f"{name}.yaml"
         recipe = read_recipe(path) if path.is_file() else None

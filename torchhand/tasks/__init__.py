@@ -51,7 +51,7 @@ class TaskAttribute(Mapping):
 
 def register_task(cls: type[Task]) -> type[Task]:
     """Add a task of your own to the registry (``make_env(cls.name, ...)``, ``task=<name>`` in the
-    recipes with a ``conf/task/<name>.yaml``); usable as a class decorator. docs/tasks.md, "Add a task".
+    recipes, its config generated from the class: ``torchhand.conf.register_task_configs``); usable as a class decorator. docs/tasks.md, "Add a task".
 
     Examples:
         >>> from torchhand import keys

@@ -72,6 +72,9 @@ class Task(Transform):
     #: attributes a training schedule may change while the task runs (:meth:`set_scheduled`),
     #: besides every ``weights.<term>``: rotate's goal range and tolerance (a goal curriculum)
     schedulable: ClassVar[tuple[str, ...]] = ()
+    #: constructor keywords that set the training MDP only (``task.train_options`` in the configs,
+    #: never the evaluation env's): rotate's ``goal_timeout``
+    train_only_options: ClassVar[tuple[str, ...]] = ()
     #: the goal-dependent terms a task recomputes for another goal (``goal_terms``, hindsight
     #: relabelling: ``algo.her``); empty: the task does not support relabelling
     relabel_terms: ClassVar[tuple[str, ...]] = ()

@@ -1,7 +1,7 @@
 """Reward terms and task predicates as pure batched functions.
 
 Each function works on any leading batch shape and returns unweighted values; tasks weight and sum
-them (weights live in ``conf/task/*.yaml`` and the task constructors).
+them (the weights' defaults are each task's ``default_weights``).
 """
 
 from __future__ import annotations

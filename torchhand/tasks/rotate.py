@@ -32,7 +32,8 @@ class RotateTask(Task):
     potential-based shaping term (Ng et al., 1999): the decrease of the geodesic angle to the goal
     over the step, in rad, ``angle(q_t, g) - angle(q_t+1, g)`` for the goal ``g`` held during the
     step. It sums to the angle closed per goal, so it adds a dense signal between the sparse keys
-    without changing which policies are optimal (``conf/task/rotate_shaped.yaml`` sets it).
+    without changing which policies are optimal (``task.options.weights.progress=10``: experiment 2's
+    ``rotate_z_shaped`` run).
 
     Rates for rotation learning (not in the thesis; weight 0 by default), each from the object's
     orientation at consecutive control steps (a finite difference over the 40 ms step, not the
@@ -87,6 +88,7 @@ class RotateTask(Task):
     default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0, "progress": 0.0,
                        "turn_rate": 0.0, "spin": 0.0, "tilt": 0.0, "off_axis": 0.0, "action_rate": 0.0, "pose": 0.0}
     schedulable = ("max_turn", "tolerance")
+    train_only_options = ("goal_timeout",)
     #: the terms that depend on the goal and that :meth:`goal_terms` recomputes for another one
     #: (hindsight relabelling); ``key_orientation`` depends on the keys drawn with the goal too,
     #: which no later state tells, so relabelling needs its weight at 0

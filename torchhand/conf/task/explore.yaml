@@ -1,11 +1,9 @@
-# Task 1 (Alg. 3.1, Table 4.3)
-name: explore
-total_frames: 1500000
-options:
-  randomize_position: false
-  randomize_orientation: true
-  max_steps: 100
-  key_tolerance: 0.3490658503988659  # 20 degrees
-  weights: {novelty: 1.0, key_90: 3.0, key_180: 6.0, drop: -10.0}
-train_options:                      # the training env only (docs/tasks.md, "Training schedules"); evaluation never sees them
-  schedule: null                    # values ramped over the training frames, e.g. {weights.drop: {start: 0, end: -10, frames: 200000}}
+# Task 1 (Alg. 3.1, Table 4.3).
+# Every default is the class's (ExploreTask, torchhand/tasks/explore.py: its env_defaults, constructor defaults,
+# default_weights and total_frames; torchhand.conf stores them as task_defaults/explore). This file
+# holds only what the config changes from it: nothing, for the thesis's task. Every option, with
+# its value: `python -m recipes.train task=explore --cfg job --package task`; what each means:
+# docs/tasks.md.
+defaults:
+  - /task_defaults/explore@_here_
+  - _self_

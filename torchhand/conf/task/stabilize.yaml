@@ -1,12 +1,9 @@
-# Experiment 1's shaking-hand task (Table 4.1)
-name: stabilize
-total_frames: 100000
-options:
-  randomize_position: false
-  randomize_orientation: false
-  max_steps: 100
-  initial_wrist: random
-  shake_std: 0.05
-  weights: {drop: -20.0}
-train_options:                      # the training env only (docs/tasks.md, "Training schedules"); evaluation never sees them
-  schedule: null                    # values ramped over the training frames, e.g. {weights.drop: {start: 0, end: -10, frames: 200000}}
+# Experiment 1's shaking-hand task (Table 4.1).
+# Every default is the class's (StabilizeTask, torchhand/tasks/stabilize.py: its env_defaults, constructor defaults,
+# default_weights and total_frames; torchhand.conf stores them as task_defaults/stabilize). This file
+# holds only what the config changes from it: nothing, for the thesis's task. Every option, with
+# its value: `python -m recipes.train task=stabilize --cfg job --package task`; what each means:
+# docs/tasks.md.
+defaults:
+  - /task_defaults/stabilize@_here_
+  - _self_
