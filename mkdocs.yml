@@ -23,6 +23,7 @@ nav:
       - Summary: results.md
       - "The campaign: experiment 2, every seed": results-campaign.md
       - Tuning results: results-tuning.md
+      - "MuJoCo 4: the reruns": results-mujoco4.md
       - "Experiment 1: PPO vs SAC": experiment-1-ppo-vs-sac.md
       - "Experiment 2: the controller on the cube": experiment-2-controller.md
       - "Experiment 3: the object curriculum": experiment-3-curriculum.md
