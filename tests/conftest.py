@@ -6,6 +6,7 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -125,6 +126,32 @@ def state_tensors(state, prefix=""):
             out.update(state_tensors(v, f"{prefix}{k}."))
         elif isinstance(v, torch.Tensor):
             out[prefix + k] = v.clone()
+    return out
+
+
+def per_hand_arrays(obj, n, prefix="", *, into_objects=False, _seen=None):
+    """The arrays with one row per hand (first dimension ``n``) reachable from ``obj``, as
+    ``(container, key, path)``: ``container[key]`` is the array (so a test can read or replace it),
+    ``path`` its dotted name. ``obj`` is a dict (an object's ``vars``) or, with ``into_objects``, any
+    object. Nested dicts are searched (not an ``nn.Module``'s ``_modules``/``_parameters``: child
+    transforms are walked on their own, parameters are not per hand); with ``into_objects`` also the
+    attributes of torchhand objects (a task's reward terms), never those of TorchRL or MuJoCo objects,
+    which lead back to the env and its physics."""
+    seen = set() if _seen is None else _seen
+    if id(obj) in seen:
+        return []
+    seen.add(id(obj))
+    if not isinstance(obj, dict):
+        if not (into_objects and hasattr(obj, "__dict__") and type(obj).__module__.startswith("torchhand")):
+            return []
+        obj = vars(obj)
+    out = []
+    for k, v in obj.items():
+        path = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, (torch.Tensor, np.ndarray)) and v.ndim >= 1 and v.shape[0] == n:
+            out.append((obj, k, path))
+        elif (isinstance(v, dict) and k not in ("_modules", "_parameters")) or into_objects:
+            out += per_hand_arrays(v, n, path, into_objects=into_objects, _seen=seen)
     return out
 
 

@@ -32,7 +32,7 @@ from torchhand.tasks import TASKS, rewards
 from torchhand.transforms import DeltaActionClip
 from torchhand.transforms.walk import transforms_of
 
-from conftest import ALL_OBJECTS, ALL_TASKS, ROOT, state_tensors
+from conftest import ALL_OBJECTS, ALL_TASKS, ROOT, per_hand_arrays, state_tensors
 
 CONF = ROOT / "conf"
 SENSOR, JOINT, ACTUATOR, SITE = (mujoco.mjtObj.mjOBJ_SENSOR, mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR,
@@ -190,26 +190,12 @@ MASK = torch.tensor([[True], [False], [True], [False]])
 KEEP = ~MASK.flatten()
 
 
-def _per_hand(obj, n, prefix, out):
-    """Per-hand arrays (first dimension = the batch) of an object's attributes, task episode
-    states and nested dicts included, as ``(container, key, path)``: what a transform keeps per hand."""
-    if not isinstance(obj, dict):
-        return
-    for k, v in obj.items():
-        if isinstance(v, (torch.Tensor, np.ndarray)) and v.ndim >= 1 and v.shape[0] == n:
-            out.append((obj, k, f"{prefix}.{k}"))
-        elif isinstance(v, dict) and k not in ("_modules", "_parameters"):
-            _per_hand(v, n, f"{prefix}.{k}", out)
-
-
 def hand_buffers(env, *, physics=True):
     """Every per-hand buffer of ``env``: the base env's physics (``physics``) and each transform's."""
     n = env.batch_size[0]
-    out = []
-    if physics:
-        _per_hand(vars(env.base_env), n, type(env.base_env).__name__, out)
+    out = per_hand_arrays(vars(env.base_env), n, type(env.base_env).__name__) if physics else []
     for t in transforms_of(env):
-        _per_hand(vars(t), n, type(t).__name__, out)
+        out += per_hand_arrays(vars(t), n, type(t).__name__)
     return out
 
 

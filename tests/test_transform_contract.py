@@ -44,6 +44,8 @@ from torchhand.transforms import (
     SynergyProjection,
 )
 
+from conftest import per_hand_arrays
+
 OBJECT = "egg"
 
 
@@ -189,24 +191,6 @@ def _garbage(value: torch.Tensor) -> torch.Tensor:
     return value + (7 if not value.is_floating_point() else 1.0)
 
 
-def _per_hand_tensors(obj, n, seen=None) -> list[str]:
-    """The attributes of ``obj`` (nested containers and modules included) that hold a tensor with
-    one row per hand: per-hand state kept outside the tensordict."""
-    seen = set() if seen is None else seen
-    if id(obj) in seen:
-        return []
-    seen.add(id(obj))
-    items = vars(obj).items() if hasattr(obj, "__dict__") and not isinstance(obj, torch.Tensor) else (
-        obj.items() if isinstance(obj, dict) else [])
-    found = []
-    for k, v in items:
-        if isinstance(v, torch.Tensor) and v.ndim >= 1 and v.shape[0] == n:
-            found.append(k)
-        elif isinstance(v, (dict, torch.nn.Module)) or type(v).__module__.startswith("torchhand"):
-            found += [f"{k}.{f}" for f in _per_hand_tensors(v, n, seen)]
-    return found
-
-
 @pytest.mark.parametrize("name", TASKS)
 def test_a_task_goes_on_from_the_state_its_tensordict_carries(name):
     """A task's episode state is ``("task_state", ...)`` in the tensordict and in the env's state
@@ -230,7 +214,8 @@ def test_a_task_goes_on_from_the_state_its_tensordict_carries(name):
             outs[i].append(stepped["next"].clone())
             tds[i] = step_mdp(stepped)
     for env in envs:
-        assert _per_hand_tensors(task_of(env), 3) == [], "the task keeps per-hand state outside the tensordict"
+        kept = [path for _, _, path in per_hand_arrays(task_of(env), 3, into_objects=True)]
+        assert kept == [], f"the task keeps per-hand state outside the tensordict: {kept}"
     for kept, scrambled in zip(*outs):
         assert torch.equal(kept[keys.OBJECT_POSE], scrambled[keys.OBJECT_POSE])  # same physics
     if not state_keys:

@@ -178,8 +178,10 @@ class Task(Transform):
         carried = None if source is None else source.get(keys.TASK_STATE, None)
         if carried is not None:
             target.set(keys.TASK_STATE, carried.clone())
-        elif required and self.episode_state_spec(target.batch_size, target.device):
-            names = ", ".join(self.episode_state_spec(target.batch_size, target.device))
+            return
+        spec = self.episode_state_spec(target.batch_size, target.device) if required else None
+        if spec:  # empty for a task with no episode state (explore): nothing to carry
+            names = ", ".join(spec)
             raise KeyError(
                 f"{type(self).__name__}: the input has no {keys.TASK_STATE!r} entry (this task's episode state: "
                 f"{names}). Step from the tensordict env.reset() returned, or step_mdp() of the last step, as "
