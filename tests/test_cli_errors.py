@@ -6,6 +6,7 @@ the key that was wrong (``<command>: key=value: ...``), exit status 2 and no Pyt
 """
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -13,14 +14,16 @@ from pathlib import Path
 
 import pytest
 
+from conftest import run_here
+
 ROOT = Path(__file__).resolve().parents[1]
 #: the installed console scripts sit beside the interpreter that runs the tests (pip install -e .)
 SCRIPTS = Path(sys.executable).parent
 
 
-def _run(command, *args, cwd=None, timeout=300):
+def _process(command, *args, cwd=None, timeout=300):
     """``python -m recipes.<command> args`` (``command`` a recipe, run in the clone) or
-    ``torchhand-<command> args`` (from ``cwd``, any directory)."""
+    ``torchhand-<command> args`` (from ``cwd``, any directory), in a fresh process."""
     if command.startswith("torchhand-"):
         exe = shutil.which(command, path=str(SCRIPTS)) or shutil.which(command)
         if exe is None:
@@ -29,6 +32,30 @@ def _run(command, *args, cwd=None, timeout=300):
     else:
         argv, cwd = [sys.executable, "-m", f"recipes.{command}", *args], ROOT
     return subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout, env={**os.environ})
+
+
+def _run(command, *args, cwd=None):
+    """A recipe's Hydra application in this process with ``sys.argv`` as ``python -m recipes.<command>
+    args`` gives it (``run_here``: the same entry point, argv handling, composition, exit status and
+    messages; an uncaught exception reaches stderr as a traceback, as in a process), without the
+    ~10 s of a fresh interpreter per case; an installed ``torchhand-*`` command in a process. Each
+    recipe also runs as a real process below (``test_a_recipe_process_...``)."""
+    if command.startswith("torchhand-"):
+        return _process(command, *args, cwd=cwd)
+    return run_here(command, *args, check=False)
+
+
+def _without_warnings(stderr):
+    """``stderr`` less the ``path:line: SomeWarning: ...`` lines and the source line after each."""
+    lines, out = stderr.splitlines(keepends=True), []
+    i = 0
+    while i < len(lines):
+        if re.match(r"^\S+:\d+: \w*Warning: ", lines[i]):
+            i += 2 if i + 1 < len(lines) and lines[i + 1].startswith(" ") else 1
+            continue
+        out.append(lines[i])
+        i += 1
+    return "".join(out)
 
 
 @pytest.fixture(scope="module")
@@ -77,13 +104,15 @@ def test_bad_input_is_one_message_naming_the_key_and_exit_2(command, args, key, 
     assert out.returncode == 2, (out.returncode, out.stderr[-3000:])
     assert "Traceback" not in out.stderr, out.stderr[-3000:]
     assert key in out.stderr and phrase in out.stderr, out.stderr[-3000:]
-    assert out.stderr.startswith(f"{command}: "), out.stderr[:300]
+    # in this process a warning the app filters may precede the message (its filters were set at
+    # the first import); test_the_console_scripts_share_the_error_path checks a process's stderr
+    assert _without_warnings(out.stderr).startswith(f"{command}: "), out.stderr[:600]
 
 
 @pytest.mark.parametrize("command", ["train", "torchhand-train", "torchhand-evaluate"])
 def test_the_console_scripts_share_the_error_path(command, tmp_path):
     bad = ["task=lfit"] if command.endswith("train") else ["checkpoint=zoo:nope"]
-    out = _run(command, *bad, f"hydra.run.dir={tmp_path}", cwd=tmp_path)
+    out = _process(command, *bad, f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr[-3000:]
     assert out.stderr.startswith(f"{command.removeprefix('torchhand-')}: "), out.stderr[:300]
 
@@ -109,7 +138,17 @@ def test_hydra_flags_after_an_override(command, override, flag, tmp_path):
 
 
 def test_the_job_is_named_after_the_command(tmp_path):
-    out = _run("train", "task=lift", "--cfg", "hydra", cwd=tmp_path)
+    out = _process("train", "task=lift", "--cfg", "hydra", cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
     job = out.stdout.split("\n  job:\n", 1)[1]
     assert job.splitlines()[0].strip() == "name: train"
+
+
+@pytest.mark.parametrize("command, args", [
+    ("train", ["task=lift", "seed=3", "--cfg", "job"]), ("evaluate", ["episodes=3", "--help"]),
+    ("render", ["episodes=1", "--info"]), ("experiment", ["seed=1", "--cfg", "job"]), ("tune", ["seed=1", "--help"]),
+], ids=["train", "evaluate", "render", "experiment", "tune"])
+def test_a_recipe_process_takes_hydras_flags_after_an_override(command, args, tmp_path):
+    """The cases above in this process; here each recipe as ``python -m recipes.<command>`` runs it."""
+    out = _process(command, *args, cwd=tmp_path)
+    assert out.returncode == 0 and "unrecognized arguments" not in out.stderr, out.stderr[-3000:]

@@ -31,7 +31,10 @@ def agents(algo: str):
     return eager, compiled, batch
 
 
-@pytest.mark.parametrize("algo", ["sac", pytest.param("ppo", marks=pytest.mark.slow)])
+# slow (~70 s of compiling each): test_compiled_sac_update_steps_as_eager runs the compiled SAC
+# loss and optimizers in the default run and compares the weights they move to eager's
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
 def test_compiled_loss_equals_eager(algo):
     import torch._inductor.config as inductor
 

@@ -40,14 +40,16 @@ def test_all_six_experiments_exist():
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_every_experiment_composes_and_plans(name, tmp_path):
-    cfg = compose_exp(f"experiment={name}", "budget=smoke", "seeds=2", f"experiment_dir={tmp_path}")
+    # exp7's 42 runs a seed are planned with two seeds in test_representations.py: one here
+    seeds = 1 if name.startswith("exp7") else 2
+    cfg = compose_exp(f"experiment={name}", "budget=smoke", f"seeds={seeds}", f"experiment_dir={tmp_path}")
     assert cfg.plan.name == name
     if cfg.plan.kind == "forward_model":
         assert set(cfg.plan.grid) == {"batch_size", "latent_dim"}
         return
     jobs = plan_jobs(cfg, [f"experiment={name}"])
     per_seed = len(cfg.plan.runs) * (len(cfg.plan.curriculum) if cfg.plan.kind == "curriculum" else len(cfg.plan.get("objects") or [1]))
-    assert len(jobs) == 2 * per_seed and {j.seed for j in jobs} == {0, 1}
+    assert len(jobs) == seeds * per_seed and {j.seed for j in jobs} == set(range(seeds))
     assert all(j.frames == 2048 for j in jobs)
     if cfg.plan.kind == "curriculum":
         first, second = [j for j in jobs if j.run == "explore" and j.seed == 0][:2]

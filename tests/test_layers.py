@@ -81,11 +81,15 @@ def test_importing_the_core_loads_no_application_module():
             "print(sorted({{m for m in sys.modules if m.split('.')[0] in ('hydra', 'omegaconf') "
             "or m.split('.')[:2] in [['torchhand', a] for a in app]}}))")
     app = tuple(a for a in APPLICATION if a != "_compat")  # the package's own shim for moved names, which it runs
-    for mod in ("torchhand.geometry", "torchhand", "torchhand.tasks", "torchhand.transforms"):
-        out = subprocess.run([sys.executable, "-c", code.format(mod=mod, app=app)], cwd=ROOT,
-                             capture_output=True, text=True, timeout=300)
-        assert out.returncode == 0, out.stderr[-2000:]
-        assert out.stdout.strip().splitlines()[-1] == "[]", f"import {mod} loads {out.stdout.strip()}"
+    # one interpreter imports them in turn (each ~10 s of torch and mujoco in a fresh one) and
+    # reports after each: the first that loads an application module is named
+    mods = ("torchhand.geometry", "torchhand", "torchhand.tasks", "torchhand.transforms")
+    out = subprocess.run([sys.executable, "-c", "; ".join(code.format(mod=mod, app=app) for mod in mods)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    loaded = out.stdout.strip().splitlines()[-len(mods):]
+    for mod, line in zip(mods, loaded):
+        assert line == "[]", f"import {mod} loads {line}"
     import torchhand
     from torchhand.training.policy import LoadedPolicy, load
 

@@ -39,7 +39,9 @@ SAC = [*COMMON, "algo=sac", "total_frames=24576", "checkpoint_every=12288", "alg
 MARGIN = {"ppo": 0.15, "sac": 0.08}
 
 
-@pytest.fixture(scope="module", params=["ppo", "sac"])
+# SAC's run is in -m slow (~90 s idle, the longest of the default run): the default run keeps PPO's,
+# and SAC's update, loss and buffer paths in the smoke, resume and compile tests
+@pytest.fixture(scope="module", params=["ppo", pytest.param("sac", marks=pytest.mark.slow)])
 def learned(request, tmp_path_factory):
     run_dir = tmp_path_factory.mktemp(request.param)
     train_here(run_dir, *(PPO if request.param == "ppo" else SAC))

@@ -100,7 +100,7 @@ def test_the_encoder_learns_at_its_own_rate_after_its_warm_up(algo):
     agent's rate. During the warm-up's first frames (rate 0) an update moves the head, not the
     encoder; once warmed up both move."""
     sizes = (["algo.frames_per_batch=64", "algo.minibatch_size=32", "algo.epochs=1", "algo.anneal_lr=false"] if algo == "ppo"
-             else ["algo.batch_size=16", "algo.init_random_frames=0", "algo.utd_ratio=0.1"])
+             else ["algo.batch_size=16", "algo.init_random_frames=0", "algo.utd_ratio=0.1", "algo.compile=false"])  # compiling: ~3 min
     cfg, env, rep, agent = _agent("task=lift", "object=egg", "fm=on", "fm.mode=auxiliary", f"algo={algo}",
                                   "fm.encoder_lr=1e-4", "fm.encoder_warmup=1000", *sizes)
     opt = agent.optimizer if algo == "ppo" else agent.optimizer_actor
