@@ -148,6 +148,22 @@ def run_dir_of(checkpoint, default_root: str | Path = "outputs") -> Path:
     return Path(checkpoint).resolve().parent.parent
 
 
+def eval_path(checkpoint: str | Path) -> Path:
+    """Where ``recipes.evaluate`` writes a checkpoint's evaluation by default: ``eval.json`` of its
+    run directory for the run's ``last.pt`` (and a zoo policy), ``eval_<name>.json`` beside it for
+    any other checkpoint (``eval_frames_000319488.json``, ``eval_best.json``).
+
+    ``eval.json`` is the run's result, its last policy's (the reports and ``recipes.summarize`` read
+    it): an evaluation of an earlier checkpoint written there replaced it.
+
+        >>> eval_path("runs/a/checkpoints/last.pt").name, eval_path("runs/a/checkpoints/frames_000319488.pt").name
+        ('eval.json', 'eval_frames_000319488.json')
+    """
+    if is_zoo(checkpoint) or Path(checkpoint).name == "last.pt":
+        return run_dir_of(checkpoint) / "eval.json"
+    return run_dir_of(checkpoint) / f"eval_{Path(checkpoint).stem}.json"
+
+
 class CheckpointMismatch(UserError):
     """A checkpoint that does not fit the run that loads it (its env layout or its networks): the
     message names what differs and what to pass; the recipes print it without a traceback."""

@@ -45,6 +45,7 @@ def run_evaluate(cfg: DictConfig) -> None:
     from torchhand.training.schema import EVALUATE_RULES, validate
 
     validate(cfg, EVALUATE_RULES)
+    _set_torch_threads(cfg)
     evaluate_checkpoint(cfg.checkpoint, object=cfg.object, episodes=cfg.episodes, seed=cfg.seed, out=cfg.out,
                         overwrite=cfg.overwrite)
 
@@ -57,7 +58,16 @@ def run_render(cfg: DictConfig) -> None:
     from torchhand.training.schema import RENDER_RULES, validate
 
     validate(cfg, RENDER_RULES)
+    _set_torch_threads(cfg)
     render_from_cfg(cfg)
+
+
+def _set_torch_threads(cfg: DictConfig) -> None:
+    # torch_threads=1 where several jobs share the cores, as recipes.train takes it (null: torch's default)
+    if cfg.get("torch_threads"):
+        import torch
+
+        torch.set_num_threads(int(cfg.torch_threads))
 
 
 def run_experiment_job(cfg: DictConfig) -> None:

@@ -21,9 +21,10 @@ import json
 from pathlib import Path
 
 from torchhand.atomic import write_json_atomic
-from torchhand.checkpoint_io import ZOO_DIR, ZOO_PREFIX, load_checkpoint, run_dir_of, save_checkpoint
+from torchhand.checkpoint_io import ZOO_DIR, ZOO_PREFIX, eval_path, load_checkpoint, run_dir_of, save_checkpoint
 from torchhand.checkpoint_io import zoo_available as available
 from torchhand.checkpoint_io import zoo_path as path
+from torchhand.errors import UserError
 from torchhand.training.evaluate import METRIC_NAMES
 from torchhand.training.policy import EVAL_SEED_OFFSET, LoadedPolicy, load_policy
 
@@ -63,16 +64,31 @@ def export(checkpoint: str | Path, name: str, *, evaluation: dict, out_dir: str 
 
 
 def evaluation_of_run(checkpoint: str | Path, *, seed: int | None = None) -> dict:
-    """The evaluation a run recorded for its checkpoint (its ``eval.json``), as ``metrics.json`` keeps it."""
+    """The evaluation a run recorded for its checkpoint, as ``metrics.json`` keeps it: the run's
+    ``eval.json`` for ``last.pt``, ``eval_<name>.json`` for another checkpoint (what
+    ``recipes.evaluate checkpoint=...`` writes; ``eval.json`` where it records this checkpoint's frames)."""
     payload = load_checkpoint(checkpoint)
     meta = payload["meta"]
-    data = json.loads((run_dir_of(checkpoint) / "eval.json").read_text())
+    data = _evaluation_file(checkpoint, int(meta["frames"]))
     res = data["results"][meta["object"]]
     run_seed = _run_seed(meta) if seed is None else seed
     return {"task": meta["task"], "object": meta["object"], "metric": METRIC_NAMES[meta["task"]],
             "episodes": res["trained"]["episodes"], "trained": res["trained"], "random": res["random"],
             "frames": data["frames"], "seed": run_seed, "eval_seed": run_seed + EVAL_SEED_OFFSET,
             "algo": meta["algo"], "synergy": meta["synergy"]}
+
+
+def _evaluation_file(checkpoint, frames: int) -> dict:
+    # a policy's numbers must be its own: frames_N.pt exported with eval.json's (the last policy's)
+    # numbers would ship a metric the file does not earn
+    own, run_eval = eval_path(checkpoint), run_dir_of(checkpoint) / "eval.json"
+    for file in dict.fromkeys((own, run_eval)):
+        if file.is_file():
+            data = json.loads(file.read_text())
+            if int(data.get("frames", -1)) == frames:
+                return data
+    raise UserError(f"no evaluation of {checkpoint} ({frames} frames) in {own} or {run_eval}: run "
+                    f"python -m recipes.evaluate checkpoint={checkpoint} episodes=1000 first")
 
 
 def _run_seed(meta: dict) -> int:

@@ -20,6 +20,8 @@ device: cpu
 eval_episodes: 20                   # episodes per policy in the end-of-training evaluation
 eval_every: 0                       # frames between intermediate evaluations logged as eval/metric (0: none)
 eval_every_episodes: 32             # deterministic episodes per intermediate evaluation (one batch of hands)
+keep_best: false                    # with eval_every: checkpoints/best.pt, the best intermediate evaluation's policy,
+                                    # evaluated at the end into eval_best.json beside eval.json
 max_skipped_updates: 50             # that many non-finite updates in a row stop the run (0: never stop)
 eval:
   video: false                      # also render the trained policy: <run_dir>/videos + TensorBoard eval/video

@@ -9,6 +9,7 @@ from torchhand.checkpoint_io import (
     ZOO_PREFIX,
     CheckpointMismatch,
     check_compatible,
+    eval_path,
     is_zoo,
     load_checkpoint,
     load_replay,
@@ -74,5 +75,5 @@ def check_same_recipe(meta: dict, cfg, *, algo=None) -> None:
 
 __all__ = [
     "CHECKPOINT_VERSION", "LAYOUT_FIELDS", "ZOO_PREFIX", "CheckpointMismatch", "check_compatible", "check_same_recipe",
-    "is_zoo", "load_checkpoint", "load_replay", "run_dir_of", "save_checkpoint", "save_replay",
+    "eval_path", "is_zoo", "load_checkpoint", "load_replay", "run_dir_of", "save_checkpoint", "save_replay",
 ]

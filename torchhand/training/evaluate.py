@@ -1,6 +1,7 @@
 """Evaluation, in one place: in the format of thesis Table 4.4 (key metric and episode reward,
 trained vs random), of a policy on an env, of a training run on a fresh env (the run's obs
-normalization frozen in), and of a checkpoint into its run's ``eval.json``."""
+normalization frozen in), and of a checkpoint into its run's ``eval.json`` (``eval_<name>.json`` for a checkpoint other
+than ``last.pt``: :func:`~torchhand.checkpoint_io.eval_path`)."""
 
 from __future__ import annotations
 
@@ -16,10 +17,10 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from torchhand import keys
 from torchhand.atomic import write_json_atomic
+from torchhand.checkpoint_io import eval_path
 from torchhand.errors import UserError
 from torchhand.provenance import provenance
 from torchhand.tasks import TASKS, TaskAttribute
-from torchhand.training.checkpoint import run_dir_of
 from torchhand.training.envs import EnvSettings, env_settings, obs_norm_of
 from torchhand.training.policy import EVAL_SEED_OFFSET, load_policy
 
@@ -237,15 +238,16 @@ def evaluate_checkpoint(
     """Evaluate a checkpoint's policy (and, with ``random=True``, a random one) on ``object``
     (default: its own).
 
-    Writes the results into ``out`` (default: ``eval.json`` of the checkpoint's run directory), under
-    ``results[object]``; evaluations of other objects in that file are kept. An evaluation of the
+    Writes the results into ``out`` (default: :func:`eval_path`, the run directory's ``eval.json``
+    for its ``last.pt``, ``eval_<name>.json`` for another checkpoint), under ``results[object]``;
+    evaluations of other objects in that file are kept. An evaluation of the
     same object with another number of episodes already there (a run's 1000-episode result, say) is
     not replaced unless ``overwrite``: a :class:`EvaluationExists` says so before an episode runs.
     """
     env, policy, payload = load_policy(checkpoint, object=object, seed=seed, episodes=episodes)
     cfg = OmegaConf.create(payload["meta"]["config"])
     object = object or cfg.object.name
-    path = Path(out) if out else run_dir_of(checkpoint) / "eval.json"
+    path = Path(out) if out else eval_path(checkpoint)
     if not overwrite:
         _refuse_to_replace(path, object, episodes)
     results = trained_vs_random(env, policy, episodes, cfg.task.name, random_seed=seed) if random else {

@@ -19,6 +19,9 @@ from torchhand.training.envs import env_from_cfg, env_settings, layout, obs_norm
 from torchhand.training.representation import fm_settings, make_representation
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never replay training ones
+#: intermediate evaluations (``eval_every``: what ``keep_best`` and a tuner select on) play
+#: episodes seeded ``seed + VALIDATION_SEED_OFFSET (+ EVAL_SEED_OFFSET)``, never the final evaluation's
+VALIDATION_SEED_OFFSET = 5_000
 
 
 def load_policy_into(payload: dict, agent, env, *, with_optimizers: bool) -> None:

@@ -90,6 +90,7 @@ class RunSettings:
     eval_episodes: int = 20
     eval_every: int = 0
     eval_every_episodes: int = 32
+    keep_best: bool = False
     max_skipped_updates: int = 50
     video: bool = False
     video_episodes: int = 1
@@ -120,6 +121,9 @@ class RunSettings:
         if self.schedule is not None and not isinstance(self.schedule, Mapping):
             found.append(f"task.train_options.schedule={self.schedule!r}: {{name: {{start, end, frames}}}} or null, "
                          "e.g. {weights.drop: {start: 0, end: -10, frames: 200000}}")
+        if self.keep_best is True and not self.eval_every:
+            found.append("keep_best=true picks the best of the intermediate evaluations, and there are none: "
+                         "set eval_every=N (frames between them, e.g. eval_every=50000) or drop keep_best")
         if not isinstance(self.collector, CollectorSettings):
             found.append(f"collector={self.collector!r}: the collector group (CollectorSettings)")
         refuse(found)
@@ -185,6 +189,7 @@ def run_settings(cfg: DictConfig | RunSettings) -> RunSettings:
         eval_episodes=top("eval_episodes"),
         eval_every=top("eval_every"),
         eval_every_episodes=top("eval_every_episodes"),
+        keep_best=top("keep_best"),
         max_skipped_updates=top("max_skipped_updates"),
         video=evaluation.get("video", defaults["video"]),
         video_episodes=evaluation.get("video_episodes", defaults["video_episodes"]),

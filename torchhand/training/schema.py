@@ -111,6 +111,9 @@ def _choice(what, choices):
     return Rule("choice", what, choices[0], choices=tuple(choices))
 
 
+_TORCH_THREADS = _int("threads for torch; null for every core (the default: $TORCHHAND_TORCH_THREADS, else null)", 1, 1,
+                      nullable=True)
+
 #: every checked key of the training config; keys a config does not have are skipped
 RULES: dict[str, Rule] = {
     "seed": _int("the run's random seed", 0, 0),
@@ -118,6 +121,7 @@ RULES: dict[str, Rule] = {
     "eval_episodes": _int("episodes of the final evaluation", 20, 1),
     "eval_every": _int("frames between intermediate evaluations, 0 for none", 0, 0),
     "eval_every_episodes": _int("episodes per intermediate evaluation", 32, 1),
+    "keep_best": _bool("keep the best intermediate evaluation's policy as checkpoints/best.pt (needs eval_every)"),
     "max_skipped_updates": _int("non-finite updates in a row before the run stops, 0 for never", 50, 0),
     "checkpoint_every": _int("frames between checkpoints", 50000, 1),
     "log_every": _int("collector batches between log writes", 1, 1),
@@ -188,6 +192,7 @@ EVALUATE_RULES: dict[str, Rule] = {
     "seed": _int("the evaluation's random seed", 0, 0),
     "episodes": _int("episodes per policy", 100, 1),
     "overwrite": _bool("replace an evaluation of another episode count"),
+    "torch_threads": _TORCH_THREADS,
 }
 
 #: ``recipes.render``'s config (conf/render/render.yaml)
@@ -203,6 +208,7 @@ RENDER_RULES: dict[str, Rule] = {
     "gif_stride": _int("every n-th frame in the GIF", 2, 1),
     "mp4": _bool("write an MP4"),
     "gif": _bool("write a GIF"),
+    "torch_threads": _TORCH_THREADS,
 }
 
 _MISSING = object()

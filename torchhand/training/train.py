@@ -37,6 +37,7 @@ from torchhand.training.evaluate import eval_env, evaluate_policy, evaluate_run,
 from torchhand.training.health import is_finite_state
 from torchhand.training.hooks import (
     BatchStats,
+    BestCheckpoint,
     DivergenceGuard,
     IntermediateEval,
     PeriodicCheckpoint,
@@ -52,7 +53,7 @@ from torchhand.training.hooks.stats import batch_stats  # noqa: F401  (its old h
 from torchhand.training.interrupt import GracefulStop
 from torchhand.training.logging import LoggerSettings, logger_settings, make_run_logger
 from torchhand.training.loop import run_loop
-from torchhand.training.policy import load_policy_into
+from torchhand.training.policy import EVAL_SEED_OFFSET, VALIDATION_SEED_OFFSET, load_policy_into
 from torchhand.training.representation import FMSettings, fm_settings, make_representation
 from torchhand.training.run_settings import RunSettings, run_settings
 from torchhand.training.schema import validate
@@ -155,6 +156,8 @@ class Run:
         self.last = self.checkpoints / "last.pt"
         self.replay = self.checkpoints / "replay.pt"  # an off-policy agent's buffer, at last.pt's frames
         self.eval_json = self.dir / "eval.json"
+        self.best = self.checkpoints / "best.pt"  # keep_best=true: the best intermediate evaluation's policy
+        self.eval_best_json = self.dir / "eval_best.json"  # its evaluation (recipes.evaluate's name for best.pt's)
         self.transitions = self.dir / "transitions"
 
 
@@ -274,8 +277,10 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
             schedule = _schedule(rs, env, frames)
             # (it steps the env once)
             collector = make_collector(rs, env, agent.policy, total - frames, frames, settings, algo)
+            best = _best_checkpoint(rs, settings, algo, run, agent, env, resumed=resume_from is not None)
             hooks = _hooks(rs, settings, algo, run, agent, env, logger, stop, timings, frames=frames, total=total,
-                           last_good=str(run.last) if resume_from else None, on_eval=on_eval, schedule=schedule)
+                           last_good=str(run.last) if resume_from else None, on_eval=on_eval, schedule=schedule,
+                           best=best)
         except BaseException:
             stop.__exit__()
             logger.close()
@@ -294,17 +299,25 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         _eval_video(rs, settings, agent.policy, env, run, logger, frames)
     write_eval(run.eval_json, settings.object, results, task=task, checkpoint=str(run.last), frames=frames,
                provenance=started_with)
+    best_results = _evaluate_best(rs, settings, run, agent, env, started_with) if rs.keep_best else None
     collect_time, update_time = timings.collect_s, timings.update_s
     final = {"frames": frames, **stats, "perf/train_s": elapsed, "perf/collect_total_s": collect_time,
              "perf/update_total_s": update_time, "perf/frames_trained": frames - start_frames}
     for policy_name, res in results.items():
         final[f"eval/{policy_name}/{metric_key}_mean"] = res["metric"]["mean"]
         final[f"eval/{policy_name}/episode_reward_mean"] = res["episode_reward"]["mean"]
-    evaluation = {k: v for k, v in final.items() if k.startswith(("eval/trained/", "eval/random/"))}
+    if best_results is not None:
+        final["best/frames"] = best_results["frames"]
+        final[f"eval/best/{metric_key}_mean"] = best_results["trained"]["metric"]["mean"]
+        final["eval/best/episode_reward_mean"] = best_results["trained"]["episode_reward"]["mean"]
+    evaluation = {k: v for k, v in final.items() if k.startswith(("eval/trained/", "eval/random/", "eval/best/"))}
     logger.scalars(evaluation, frames)
     logger.hparams(rs.config, evaluation)  # the resolved config, flattened as the DictConfig was
     logger.close()
     _summary(settings, algo, fm, log, run, frames, elapsed, collect_time, update_time, notes, results)
+    if best_results is not None:
+        report(f"\nbest intermediate evaluation's policy ({run.best}, {best_results['frames']} frames), "
+               f"{rs.eval_episodes} episodes:\n\n{format_table(settings.task, best_results)}\n  evaluation: {run.eval_best_json}")
     return final
 
 
@@ -322,7 +335,8 @@ def _schedule(rs: RunSettings, env, frames: int) -> TaskSchedule | None:
 
 
 def _hooks(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, logger, stop, timings, *,
-           frames: int, total: int, last_good, on_eval, schedule: TaskSchedule | None = None) -> list:
+           frames: int, total: int, last_good, on_eval, schedule: TaskSchedule | None = None,
+           best: BestCheckpoint | None = None) -> list:
     """The run's hooks, in the loop's order (torchhand.training.hooks says why this order)."""
     task = settings.task
     checkpoints = PeriodicCheckpoint(functools.partial(_checkpoint, rs, settings, algo, run, agent, env),
@@ -333,8 +347,11 @@ def _hooks(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent,
     if rs.collect:
         hooks.append(TransitionRecorder(_transition_writer(rs, settings, algo, run, env), object=settings.object, task=task))
     if rs.eval_every:
+        evaluated = on_eval
+        if best is not None:  # best.pt first: what a tuner's on_eval raises (a prune) ends the run
+            evaluated = functools.partial(_best_then, best, on_eval)
         hooks.append(IntermediateEval(functools.partial(_intermediate_eval, rs, settings, agent.policy, env), rs.eval_every,
-                                      frames=frames, log_scalars=logger.scalars, on_eval=on_eval))
+                                      frames=frames, log_scalars=logger.scalars, on_eval=evaluated))
     hooks += [
         ScalarLogger(logger, rs.log_every),
         checkpoints,
@@ -396,10 +413,61 @@ def _load_replay(agent, run, frames: int) -> None:
     agent.load_replay_state(state)
 
 
+def _best_then(best: BestCheckpoint, on_eval, frames: int, metric: float) -> None:
+    best(frames, metric)
+    if on_eval is not None:
+        on_eval(frames, metric)
+
+
+def _best_checkpoint(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, *,
+                     resumed: bool) -> BestCheckpoint | None:
+    """``keep_best=true``: the hook that writes ``checkpoints/best.pt``; a resumed run goes on from
+    the best its ``best.pt`` records (a new run in the same directory starts over)."""
+    if not rs.keep_best:
+        return None
+    held = load_checkpoint(run.best)["meta"].get("best") if resumed and run.best.is_file() else None
+    save = functools.partial(_save_best, rs, settings, algo, run, agent, env)
+    return BestCheckpoint(save, best=held["metric"] if held else None, frames=held["frames"] if held else None)
+
+
+def _save_best(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, frames: int,
+               metric: float) -> str | None:
+    snapshot = _payload(rs, settings, algo, agent, env, frames)
+    if not is_finite_state(snapshot["modules"]):
+        return None
+    snapshot["meta"]["best"] = {"frames": int(frames), "metric": float(metric), "metric_key": TASKS[settings.task].metric_key,
+                                "episodes": rs.eval_every_episodes,
+                                "env_seed": rs.seed + VALIDATION_SEED_OFFSET + EVAL_SEED_OFFSET}
+    save_checkpoint(run.best, snapshot)
+    report_log.info("frames %d: best intermediate evaluation so far (%.4g), %s", frames, metric, run.best)
+    return str(run.best)
+
+
+def _evaluate_best(rs: RunSettings, settings: EnvSettings, run, agent, env, started_with: dict) -> dict | None:
+    """The final evaluation again, of ``best.pt``'s policy: the same episodes (seed) as the last
+    policy's, into ``eval_best.json``. ``None`` (and a warning) when no evaluation was ever run."""
+    import warnings
+
+    if not run.best.is_file():
+        warnings.warn(f"keep_best=true but no {run.best}: the run ended before its first intermediate evaluation "
+                      f"(eval_every={rs.eval_every})", stacklevel=2)
+        return None
+    payload = load_checkpoint(run.best)
+    # the run is over (last.pt is written): the agent and the env's normalization become best.pt's
+    load_policy_into(payload, agent, env, with_optimizers=False)
+    results = evaluate_run(settings, agent.policy, env, episodes=rs.eval_episodes, seed=rs.seed)
+    frames = int(payload["meta"]["frames"])
+    write_eval(run.eval_best_json, settings.object, results, task=settings.task, checkpoint=str(run.best),
+               frames=frames, best=payload["meta"]["best"], provenance=started_with)
+    return {**results, "frames": frames}
+
+
 def _intermediate_eval(rs: RunSettings, settings: EnvSettings, policy, train_env) -> float:
-    """Mean of the task's metric over ``eval_every_episodes`` deterministic episodes (``eval/metric``)."""
+    """Mean of the task's metric over ``eval_every_episodes`` deterministic episodes (``eval/metric``),
+    on validation episodes (``seed + VALIDATION_SEED_OFFSET``): what picks a policy (``keep_best``,
+    a tuner) never sees the final evaluation's episodes."""
     episodes = rs.eval_every_episodes
-    env = eval_env(settings, train_env, seed=rs.seed, episodes=episodes)
+    env = eval_env(settings, train_env, seed=rs.seed + VALIDATION_SEED_OFFSET, episodes=episodes)
     return evaluate_policy(env, policy, episodes, settings.task)["metric"]["mean"]
 
 

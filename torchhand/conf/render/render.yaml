@@ -16,6 +16,7 @@ gif_stride: 2           # every n-th frame in the GIF (smaller file)
 name: null              # file name stem; default <task>_<object>, joined by + for several checkpoints
 out: null               # default: <run>/videos next to the checkpoint (random policy: ./videos)
 seed: 0
+torch_threads: ${oc.decode:${oc.env:TORCHHAND_TORCH_THREADS,null}}  # torch threads; null = every core (default: $TORCHHAND_TORCH_THREADS)
 
 defaults:
   - _self_

@@ -8,7 +8,7 @@ guard, the progress bar, and last the signal stop, so that a stopped run has its
 """
 
 from torchhand.training.hooks.base import Hook, Step
-from torchhand.training.hooks.checkpoints import PeriodicCheckpoint
+from torchhand.training.hooks.checkpoints import BestCheckpoint, PeriodicCheckpoint
 from torchhand.training.hooks.evaluation import IntermediateEval
 from torchhand.training.hooks.health import DivergenceGuard
 from torchhand.training.hooks.progress import ProgressBar
@@ -18,5 +18,5 @@ from torchhand.training.hooks.schedule import Ramp, TaskSchedule, parse_schedule
 from torchhand.training.hooks.signals import StopOnSignal
 from torchhand.training.hooks.stats import BatchStats, Timings
 
-__all__ = ["BatchStats", "DivergenceGuard", "Hook", "IntermediateEval", "PeriodicCheckpoint", "ProgressBar", "Ramp",
+__all__ = ["BatchStats", "BestCheckpoint", "DivergenceGuard", "Hook", "IntermediateEval", "PeriodicCheckpoint", "ProgressBar", "Ramp",
            "ScalarLogger", "Step", "StopOnSignal", "TaskSchedule", "Timings", "TransitionRecorder", "parse_schedule"]

@@ -1,5 +1,6 @@
 """Every ``every`` frames, at the end and at a stop: ``save(frames)`` writes the checkpoint (and
-returns its path, or ``None`` when it refused a non-finite one: the last good one is kept)."""
+returns its path, or ``None`` when it refused a non-finite one: the last good one is kept); and,
+with ``keep_best=true``, the policy of the best intermediate evaluation as ``best.pt``."""
 
 from __future__ import annotations
 
@@ -18,3 +19,31 @@ class PeriodicCheckpoint(Hook):
         if step.frames - self.last_frames >= self.every or step.last or step.stop_requested:
             self.last_good = self.save(step.frames) or self.last_good
             self.last_frames = step.frames
+
+
+class BestCheckpoint:
+    """``keep_best=true``: called with each intermediate evaluation (``on_eval(frames, metric)``),
+    it writes ``save(frames, metric)`` (``checkpoints/best.pt``) whenever the metric beats the best
+    so far. ``best``: the metric of the best.pt a resumed run already has (``None``: none yet).
+
+    A policy can peak mid-run and unlearn what it found (rotate's second stage did, docs/tasks.md):
+    the periodic checkpoints keep every policy but not which one was best.
+
+        >>> saved = []
+        >>> best = BestCheckpoint(lambda frames, metric: saved.append(frames) or "best.pt")
+        >>> for frames, metric in [(10, 0.5), (20, 0.4), (30, 0.9), (40, 0.9)]:
+        ...     best(frames, metric)
+        >>> saved, best.best, best.frames
+        ([10, 30], 0.9, 30)
+    """
+
+    def __init__(self, save: Callable[[int, float], str | None], *, best: float | None = None,
+                 frames: int | None = None):
+        self.save, self.best, self.frames = save, best, frames
+
+    def __call__(self, frames: int, metric: float) -> None:
+        # strictly better: a tie keeps the earlier policy (less trained on the same score); a
+        # non-finite metric (a diverged policy) never counts
+        if metric == metric and abs(metric) != float("inf") and (self.best is None or metric > self.best):
+            if self.save(frames, metric) is not None:
+                self.best, self.frames = float(metric), int(frames)
