@@ -79,9 +79,17 @@ def run_here(recipe, *args, check=True):
     argv = [f"recipes/{recipe}.py", *args]
     out, err, status = io.StringIO(), io.StringIO(), 0
     # catch_warnings: each run warns afresh (a warning already shown in this process would
-    # otherwise be swallowed by the "once per location" rule) and leaves the filters as they were
+    # otherwise be swallowed by the "once per location" rule) and leaves the filters as they were;
+    # inside, the filters a fresh process has: Python's defaults and what torchhand silences at
+    # import (pytest's own, and a filter installed during another test and dropped with it, are not)
+    from torchhand.training.envs import ignore_known_warnings
+
     with warnings.catch_warnings(), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        warnings.resetwarnings()
         warnings.simplefilter("default")
+        for category in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):
+            warnings.simplefilter("ignore", category)  # Python's defaults outside __main__
+        ignore_known_warnings()
         warnings.showwarning = _to_stderr  # to the run's stderr, as in a process, not to pytest's record
         saved_argv, sys.argv = sys.argv, argv
         try:

@@ -6,7 +6,6 @@ the key that was wrong (``<command>: key=value: ...``), exit status 2 and no Pyt
 """
 
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -43,19 +42,6 @@ def _run(command, *args, cwd=None):
     if command.startswith("torchhand-"):
         return _process(command, *args, cwd=cwd)
     return run_here(command, *args, check=False)
-
-
-def _without_warnings(stderr):
-    """``stderr`` less the ``path:line: SomeWarning: ...`` lines and the source line after each."""
-    lines, out = stderr.splitlines(keepends=True), []
-    i = 0
-    while i < len(lines):
-        if re.match(r"^\S+:\d+: \w*Warning: ", lines[i]):
-            i += 2 if i + 1 < len(lines) and lines[i + 1].startswith(" ") else 1
-            continue
-        out.append(lines[i])
-        i += 1
-    return "".join(out)
 
 
 @pytest.fixture(scope="module")
@@ -104,9 +90,7 @@ def test_bad_input_is_one_message_naming_the_key_and_exit_2(command, args, key, 
     assert out.returncode == 2, (out.returncode, out.stderr[-3000:])
     assert "Traceback" not in out.stderr, out.stderr[-3000:]
     assert key in out.stderr and phrase in out.stderr, out.stderr[-3000:]
-    # in this process a warning the app filters may precede the message (its filters were set at
-    # the first import); test_the_console_scripts_share_the_error_path checks a process's stderr
-    assert _without_warnings(out.stderr).startswith(f"{command}: "), out.stderr[:600]
+    assert out.stderr.startswith(f"{command}: "), out.stderr[:600]
 
 
 @pytest.mark.parametrize("command", ["train", "torchhand-train", "torchhand-evaluate"])

@@ -15,10 +15,20 @@ from torchhand.training.representation import FM_CRITICS, FMSettings, fm_setting
 from torchhand.transforms import ForwardModelEncoding, StableVecNorm, state_layout_of
 
 OBS_CLIP = 10.0
-# TorchRL warns at first use that VecNormV2 (StableVecNorm too) on batched envs is experimental;
-# reduce_batch_dims is what torchhand wants there and its statistics are tested to load into an
-# unbatched eval env.
-warnings.filterwarnings("ignore", message="Support of (VecNormV2|StableVecNorm) for containers with non-empty batch-size")
+#: the warnings torchhand silences, as message patterns. TorchRL warns at first use that VecNormV2
+#: (StableVecNorm too) on batched envs is experimental; reduce_batch_dims is what torchhand wants
+#: there and its statistics are tested to load into an unbatched eval env.
+KNOWN_WARNINGS = ("Support of (VecNormV2|StableVecNorm) for containers with non-empty batch-size",)
+
+
+def ignore_known_warnings() -> None:
+    """Silence :data:`KNOWN_WARNINGS` (done at import; a harness that resets the warning filters,
+    like the tests' in-process recipe runner, calls it again)."""
+    for message in KNOWN_WARNINGS:
+        warnings.filterwarnings("ignore", message=message)
+
+
+ignore_known_warnings()
 FM_CRITIC_INPUTS = FM_CRITICS
 
 
