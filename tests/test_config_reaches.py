@@ -112,6 +112,7 @@ REACHES: dict[str, Reach | NotEnv] = {
     "env.joint_history": Reach(3, lambda env: env.observation_spec[keys.JOINT_POS_HISTORY].shape[-1] // 24
                                if keys.JOINT_POS_HISTORY in _one(env, StateConcat).in_keys else 1),
     "env.obs_norm": Reach(lambda default, _: not default, lambda env: obs_norm_of(env) is not None),
+    "env.obs_norm_decay": Reach(1.0, lambda env: obs_norm_of(env).decay),
     "task.name": Reach(lambda default, _: "rotate" if default != "rotate" else "lift", lambda env: _task(env).name, group=True),
     "task.total_frames": NotEnv("the training's frame budget (train.py, fit_budget)"),
     "task.options.randomize_position": Reach(lambda default, _: not default, _reset_option("randomize_position")),

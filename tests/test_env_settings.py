@@ -51,3 +51,22 @@ def test_env_from_cfg_and_the_settings_build_the_same_env():
     assert torch.equal(ra[keys.STATE], rb[keys.STATE])
     one = env_settings(cfg).replace(num_envs=1, object="egg").make(seed=0)
     assert one.batch_size == () and one.hand.object == "egg"
+
+
+
+def test_obs_norm_decay_one_weighs_every_step_the_same():
+    """decay=1.0 keeps the plain mean of every state seen (a fine-tuning stage keeps its start's
+    scale); 0.9999 leans to the recent ones. 300 steps of 1.0, then 300 of 3.0."""
+    from tensordict import TensorDict
+
+    from torchhand.transforms import StableVecNorm
+
+    means = {}
+    for decay in (1.0, 0.99):
+        norm = StableVecNorm(in_keys=["state"], decay=decay, eps=1e-2, reduce_batch_dims=True)
+        for value in [1.0] * 300 + [3.0] * 300:
+            td = TensorDict({"state": torch.full((2, 1), value)}, [2])
+            norm._step(td.clone(), td.clone())
+        means[decay] = norm.state_dict()["_extra_state"]["loc.-|-.state"].item()
+    assert means[1.0] == pytest.approx(2.0, abs=1e-3)
+    assert means[0.99] > 2.9

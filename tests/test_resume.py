@@ -157,8 +157,9 @@ def test_a_resume_with_another_recipe_names_the_overrides_that_continue_the_run(
     drop = OmegaConf.create(saved["config"]).task.options.weights.drop
     hands = OmegaConf.create(saved["config"]).env.num_envs
     out = train_here(again, *SMOKE, "resume=true", "total_frames=3072", f"synergy={other_synergy}", "env.obs_norm=false",
-                     "task.options.weights.drop=-99", f"env.num_envs={hands + 1}", check=False)
+                     "task.options.weights.drop=-99", f"env.num_envs={hands + 1}", "env.obs_norm_decay=1.0", check=False)
     assert out.returncode != 0 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    assert "env.obs_norm_decay=0.9999" in out.stderr, out.stderr[-2000:]
     assert f"synergy={saved['synergy']}" in out.stderr and "env.obs_norm=true" in out.stderr, out.stderr[-2000:]
     assert f"env.num_envs={hands}" in out.stderr, out.stderr[-2000:]
     assert f"task.options.weights.drop={drop}" in out.stderr, out.stderr[-2000:]

@@ -42,6 +42,7 @@ def check_same_recipe(meta: dict, cfg, *, algo=None) -> None:
         "algo": meta.get("algo"),
         "synergy": meta.get("synergy"),
         "env.obs_norm": saved_env.get("obs_norm"),
+        "env.obs_norm_decay": saved_env.get("obs_norm_decay"),
         # the hands per batch: a recipe setting too (the explore study chose 16, ppo_tuned's 64)
         "env.num_envs": saved_env.get("num_envs"),
     }
@@ -51,11 +52,11 @@ def check_same_recipe(meta: dict, cfg, *, algo=None) -> None:
         if algo is None:
             raise TypeError("check_same_recipe(meta, EnvSettings, algo=...): the run's algo (its name or AlgoConfig) is needed")
         now = {"algo": algo if isinstance(algo, str) else algo.name, "synergy": cfg.synergy,
-               "env.obs_norm": cfg.obs_norm, "env.num_envs": cfg.num_envs}
+               "env.obs_norm": cfg.obs_norm, "env.obs_norm_decay": cfg.obs_norm_decay, "env.num_envs": cfg.num_envs}
         now_weights = cfg.options.get("weights", {})
     else:  # a run's config
         now = {"algo": cfg.algo.name, "synergy": cfg.synergy.name, "env.obs_norm": cfg.env.get("obs_norm"),
-               "env.num_envs": cfg.env.get("num_envs")}
+               "env.obs_norm_decay": cfg.env.get("obs_norm_decay", 0.9999), "env.num_envs": cfg.env.get("num_envs")}
         now_weights = cfg.task.get("options", {}).get("weights", {})
     # the reward's weights: a resume that changed one would train another objective under the same run
     saved_weights = ((saved_cfg.get("task") or {}).get("options") or {}).get("weights") or {}

@@ -76,6 +76,7 @@ class EnvSettings:
     num_threads: int | None = None
     device: str = "cpu"
     obs_norm: bool = True
+    obs_norm_decay: float = 0.9999
     options: dict = field(default_factory=dict)
     train_options: dict = field(default_factory=dict)
     fm: str | None = None
@@ -123,7 +124,12 @@ class EnvSettings:
             # touch sensors are zero most of the time, and a first contact must not blow up the input.
             # StableVecNorm, not VecNormV2: VecNormV2's variance of a near-constant entry can round
             # below zero and make the whole batch's state NaN (transforms/obs_norm.py).
-            env.append_transform(StableVecNorm(in_keys=[keys.STATE], decay=0.9999, eps=1e-2, reduce_batch_dims=True))
+            # obs_norm_decay: the moving average forgets at 0.9999 per step (~320k frames of 32 hands).
+            # A policy that settles into one behaviour shrinks the variances it sees, so a small
+            # deviation then saturates the clipped input: rotate's second stage on the egg collapsed so
+            # at ~350k frames twice (docs/tasks.md). 1.0 weighs every step the same.
+            env.append_transform(StableVecNorm(in_keys=[keys.STATE], decay=self.obs_norm_decay, eps=1e-2,
+                                               reduce_batch_dims=True))
             env.append_transform(ClipTransform(in_keys=[keys.STATE], low=-OBS_CLIP, high=OBS_CLIP))
         if self.fm is not None and self.fm_latent_state:
             # last: the state beside the frozen code is the one the networks would otherwise see (normalized)
@@ -174,6 +180,7 @@ def env_settings(cfg: DictConfig) -> EnvSettings:
         num_threads=env.get("num_threads", None),
         device=env.get("device", "cpu"),
         obs_norm=bool(env.obs_norm),
+        obs_norm_decay=float(env.get("obs_norm_decay", 0.9999)),
         options=OmegaConf.to_container(cfg.task.options, resolve=True),
         train_options=train_options,
         fm=fm,

@@ -142,6 +142,7 @@ RULES: dict[str, Rule] = {
     "env.touch": _choice("touch sensor mode", ["continuous", "boolean", "log"]),
     "env.backend": _choice("physics backend", ["native", "gym", "warp"]),
     "env.obs_norm": _bool("running mean/std of the state"),
+    "env.obs_norm_decay": _num("the state normalization's decay per step (1.0: no forgetting)", 0.9999, 0, 1, low_open=True),
     "algo.hidden_sizes": Rule("ints", "units per hidden layer", "[256,256]", low=1),
     "algo.frames_per_batch": _int("frames per collector batch", 4096, 1),
     "algo.minibatch_size": _int("frames per PPO minibatch", 512, 1),
