@@ -12,7 +12,7 @@ from hydra import compose, initialize_config_dir
 from torchhand import zoo
 from torchhand.errors import UserError
 from torchhand.training import evaluate_checkpoint, load_checkpoint, run_settings, train
-from torchhand.training.policy import VALIDATION_SEED_OFFSET
+from torchhand.training.policy import EVAL_SEED_OFFSET, VALIDATION_SEED_OFFSET
 from torchhand.training.schema import ConfigError
 
 from conftest import ROOT, run_here
@@ -75,13 +75,17 @@ def test_best_pt_is_the_policy_of_the_first_best_evaluation(best_run):
     assert final["best/frames"] == 2048
 
 
-def test_the_best_policy_is_evaluated_beside_the_last_on_the_same_episodes(best_run):
+def test_the_best_policy_is_evaluated_beside_the_last_on_the_same_episodes(best_run, tmp_path):
     run_dir, _, final = best_run
     last, best = (json.loads((run_dir / name).read_text()) for name in ("eval.json", "eval_best.json"))
     assert last["frames"] == 4096 and last["checkpoint"].endswith("last.pt")
     assert best["frames"] == 2048 and best["checkpoint"].endswith("best.pt") and best["best"]["metric"] == pytest.approx(0.7)
-    # the same evaluation episodes: the random policy (seeded by the run) scores the same on both
-    assert best["results"]["egg"]["random"] == last["results"]["egg"]["random"]
+    assert best["results"]["egg"]["random"] == last["results"]["egg"]["random"]  # (not played again)
+    # the final evaluation's episodes (the run's seed 0 + EVAL_SEED_OFFSET): best.pt evaluated there
+    # on its own gives the same numbers
+    again = evaluate_checkpoint(run_dir / "checkpoints" / "best.pt", episodes=2, seed=EVAL_SEED_OFFSET, random=False,
+                                out=tmp_path / "again.json")
+    assert again["trained"] == best["results"]["egg"]["trained"]
     assert best["results"]["egg"]["trained"]["episodes"] == last["results"]["egg"]["trained"]["episodes"] == 2
     assert final["eval/best/off_palm_mean"] == best["results"]["egg"]["trained"]["metric"]["mean"]
 
