@@ -57,15 +57,28 @@ def test_checkpoints_every_n_frames_at_the_end_and_at_a_stop_keeping_the_last_go
 
     def save(frames):
         saved.append(frames)
-        return None if frames == 60 else f"ckpt{frames}"  # a non-finite one at 60 is refused
+        return None if frames == 75 else f"ckpt{frames}"  # a non-finite one at 75 is refused
 
     hook = PeriodicCheckpoint(save, 25, frames=0)
-    for frames in (10, 20, 30, 40, 50, 60):
+    for frames in (10, 20, 30, 40, 50, 60, 70):
         hook.after_update(_step(frames))
-    assert saved == [30, 60] and hook.last_good == "ckpt30"
-    hook.after_update(_step(65, stop=True))
+    assert saved == [30, 50] and hook.last_good == "ckpt50"
+    hook.after_update(_step(75))
+    assert saved == [30, 50, 75] and hook.last_good == "ckpt50"  # the refused one leaves the last good
+    hook.after_update(_step(78, stop=True))
     hook.after_update(_step(100))
-    assert saved == [30, 60, 65, 100] and hook.last_good == "ckpt100"
+    assert saved == [30, 50, 75, 78, 100] and hook.last_good == "ckpt100"
+
+
+def test_a_resumed_run_checkpoints_on_the_multiples_an_uninterrupted_one_does():
+    """Resumed at 327,680 frames (a stop between two checkpoints), 4096-frame batches, every
+    53,248: the periodic checkpoints fall on the multiples of 53,248, as an uninterrupted run's
+    (the rotate recipe's second stage starts from frames_001597440.pt)."""
+    saved = []
+    hook = PeriodicCheckpoint(lambda f: saved.append(f) or f"ckpt{f}", 53_248, frames=327_680)
+    for frames in range(327_680 + 4096, 1_700_000, 4096):
+        hook.after_update(_step(frames, total=2_002_944))
+    assert 1_597_440 in saved and all(f % 53_248 == 0 for f in saved), saved[:3]
 
 
 def test_intermediate_evaluation_on_its_schedule_logged_at_its_frames_and_reported():

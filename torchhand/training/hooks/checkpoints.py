@@ -1,4 +1,5 @@
-"""Every ``every`` frames, at the end and at a stop: ``save(frames)`` writes the checkpoint (and
+"""At every multiple of ``every`` frames (the first batch past it), at the end and at a stop:
+``save(frames)`` writes the checkpoint (and
 returns its path, or ``None`` when it refused a non-finite one: the last good one is kept); and,
 with ``keep_best=true``, the policy of the best intermediate evaluation as ``best.pt``."""
 
@@ -13,12 +14,16 @@ class PeriodicCheckpoint(Hook):
     def __init__(self, save: Callable[[int], str | None], every: int, *, frames: int, last_good: str | None = None):
         if every < 1:
             raise ValueError(f"checkpoint_every={every}: frames between checkpoints, >= 1")
-        self.save, self.every, self.last_frames, self.last_good = save, int(every), frames, last_good
+        self.save, self.every, self.last_good = save, int(every), last_good
+        # on the multiples of ``every``, counted from frame 0, not from a resume: a run resumed at
+        # 327,680 frames writes the frames_001597440.pt an uninterrupted one does (the rotate
+        # recipe's second stage starts from that file)
+        self.next_save = (frames // self.every + 1) * self.every
 
     def after_update(self, step: Step) -> None:
-        if step.frames - self.last_frames >= self.every or step.last or step.stop_requested:
+        if step.frames >= self.next_save or step.last or step.stop_requested:
             self.last_good = self.save(step.frames) or self.last_good
-            self.last_frames = step.frames
+            self.next_save = (step.frames // self.every + 1) * self.every
 
 
 class BestCheckpoint:
