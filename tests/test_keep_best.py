@@ -102,6 +102,17 @@ def test_a_resumed_run_keeps_the_best_it_had(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "eval_best.json").read_text())["frames"] == 2048
 
 
+def test_when_the_last_policy_is_the_best_its_evaluation_is_best_pts(tmp_path, monkeypatch):
+    scripted(monkeypatch, [0.1, 0.2])
+    played = []
+    real = train_module.evaluate_policy
+    monkeypatch.setattr(train_module, "evaluate_policy", lambda *a, **k: played.append(1) or real(*a, **k))
+    train(smoke(tmp_path, "keep_best=true", "total_frames=2048"))
+    last, best = (json.loads((tmp_path / name).read_text()) for name in ("eval.json", "eval_best.json"))
+    assert best["frames"] == last["frames"] == 2048 and best["results"] == last["results"]
+    assert played == []  # (the final evaluation is evaluate_run's: best.pt was not played again)
+
+
 def test_keep_best_without_intermediate_evaluations_is_refused(tmp_path):
     with pytest.raises(ConfigError, match=r"keep_best=true .*set eval_every=N"):
         run_settings(compose_cfg("debug=smoke", f"run_dir={tmp_path}", "keep_best=true"))

@@ -299,7 +299,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         _eval_video(rs, settings, agent.policy, env, run, logger, frames)
     write_eval(run.eval_json, settings.object, results, task=task, checkpoint=str(run.last), frames=frames,
                provenance=started_with)
-    best_results = _evaluate_best(rs, settings, run, agent, env, started_with, results["random"]) if rs.keep_best else None
+    best_results = _evaluate_best(rs, settings, run, agent, env, started_with, results, frames) if rs.keep_best else None
     collect_time, update_time = timings.collect_s, timings.update_s
     final = {"frames": frames, **stats, "perf/train_s": elapsed, "perf/collect_total_s": collect_time,
              "perf/update_total_s": update_time, "perf/frames_trained": frames - start_frames}
@@ -444,11 +444,11 @@ def _save_best(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, ag
 
 
 def _evaluate_best(rs: RunSettings, settings: EnvSettings, run, agent, env, started_with: dict,
-                   random: dict) -> dict | None:
+                   last: dict, last_frames: int) -> dict | None:
     """The final evaluation again, of ``best.pt``'s policy: the same episodes (seed) as the last
-    policy's, into ``eval_best.json``, beside ``random`` (the random policy's on those episodes,
-    from the last policy's evaluation: it does not depend on the policy). ``None`` (and a warning)
-    when no evaluation was ever run."""
+    policy's (``last``, at ``last_frames``), into ``eval_best.json``, beside the random policy's
+    from ``last`` (it does not depend on the policy; nor is the last policy played again when it
+    is the best). ``None`` (and a warning) when no evaluation was ever run."""
     import warnings
 
     if not run.best.is_file():
@@ -456,12 +456,15 @@ def _evaluate_best(rs: RunSettings, settings: EnvSettings, run, agent, env, star
                       f"(eval_every={rs.eval_every})", stacklevel=2)
         return None
     payload = load_checkpoint(run.best)
-    # the run is over (last.pt is written): the agent and the env's normalization become best.pt's
-    load_policy_into(payload, agent, env, with_optimizers=False)
-    trained = evaluate_policy(eval_env(settings, env, seed=rs.seed, episodes=rs.eval_episodes), agent.policy,
-                              rs.eval_episodes, settings.task)
-    results = {"trained": trained, "random": random}
     frames = int(payload["meta"]["frames"])
+    if frames == last_frames:  # the last policy was the best: its evaluation is best.pt's
+        trained = last["trained"]
+    else:
+        # the run is over (last.pt is written): the agent and the env's normalization become best.pt's
+        load_policy_into(payload, agent, env, with_optimizers=False)
+        trained = evaluate_policy(eval_env(settings, env, seed=rs.seed, episodes=rs.eval_episodes), agent.policy,
+                                  rs.eval_episodes, settings.task)
+    results = {"trained": trained, "random": last["random"]}
     write_eval(run.eval_best_json, settings.object, results, task=settings.task, checkpoint=str(run.best),
                frames=frames, best=payload["meta"]["best"], provenance=started_with)
     return {**results, "frames": frames}
