@@ -1,10 +1,11 @@
 """At every multiple of ``every`` frames (the first batch past it), at the end and at a stop:
-``save(frames)`` writes the checkpoint (and
-returns its path, or ``None`` when it refused a non-finite one: the last good one is kept); and,
-with ``keep_best=true``, the policy of the best intermediate evaluation as ``best.pt``."""
+``save(frames)`` writes the checkpoint (and returns its path, or ``None`` when it refused a
+non-finite one: the last good one is kept); and, with ``keep_best=true``, the policy of the best
+intermediate evaluation as ``best.pt``."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 from torchhand.training.hooks.base import Hook, Step
@@ -49,6 +50,6 @@ class BestCheckpoint:
     def __call__(self, frames: int, metric: float) -> None:
         # strictly better: a tie keeps the earlier policy (less trained on the same score); a
         # non-finite metric (a diverged policy) never counts
-        if metric == metric and abs(metric) != float("inf") and (self.best is None or metric > self.best):
+        if math.isfinite(metric) and (self.best is None or metric > self.best):
             if self.save(frames, metric) is not None:
                 self.best, self.frames = float(metric), int(frames)
