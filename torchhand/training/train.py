@@ -25,6 +25,7 @@ from torchhand.training.algo_config import AlgoConfig, algo_config
 from torchhand.training.checkpoint import (
     check_compatible,
     check_same_recipe,
+    eval_path,
     is_zoo,
     load_checkpoint,
     load_replay,
@@ -155,9 +156,11 @@ class Run:
         self.checkpoints = self.dir / "checkpoints"
         self.last = self.checkpoints / "last.pt"
         self.replay = self.checkpoints / "replay.pt"  # an off-policy agent's buffer, at last.pt's frames
-        self.eval_json = self.dir / "eval.json"
+        # The evaluations' names are eval_path's, recipes.evaluate's defaults for these checkpoints;
+        # only the names are taken, so the paths stay relative where run_dir is.
+        self.eval_json = self.dir / eval_path(self.last).name
         self.best = self.checkpoints / "best.pt"  # keep_best=true: the best intermediate evaluation's policy
-        self.eval_best_json = self.dir / "eval_best.json"  # its evaluation (recipes.evaluate's name for best.pt's)
+        self.eval_best_json = self.dir / eval_path(self.best).name
         self.transitions = self.dir / "transitions"
 
 
