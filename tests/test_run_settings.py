@@ -71,21 +71,21 @@ def test_the_defaults_are_the_configs(monkeypatch):
 
 def test_overrides_reach_the_settings():
     schedule = {"weights.drop": {"start": 0, "end": -10, "frames": 2048}}
-    cfg = _compose("task=lift", "seed=7", "total_frames=4096", "device=cuda:0", "torch_threads=2", "eval_episodes=5",
+    cfg = _compose("task=lift", "seed=7", "total_frames=4096", "stop_frames=2048", "device=cuda:0", "torch_threads=2", "eval_episodes=5",
                    "eval_every=2048", "eval_every_episodes=4", "max_skipped_updates=0", "eval.video=true",
                    "eval.video_episodes=3", "checkpoint_every=1024", "log_every=2", "resume=true",
                    "checkpoint=/a/run/checkpoints/last.pt", "init_from=zoo:lift-cube", "init_widen=true", "progress=false",
                    "collect=true", "collector.num_workers=3", "collector.backend=ray", "collector.sync=false",
                    "task.train_options.schedule={weights.drop: {start: 0, end: -10, frames: 2048}}", "run_dir=/runs/mine")
     read = run_settings(cfg)
-    expect = RunSettings(total_frames=4096, run_dir="/runs/mine", seed=7, device="cuda:0", torch_threads=2, eval_episodes=5,
+    expect = RunSettings(total_frames=4096, run_dir="/runs/mine", stop_frames=2048, seed=7, device="cuda:0", torch_threads=2, eval_episodes=5,
                          eval_every=2048, eval_every_episodes=4, max_skipped_updates=0, video=True, video_episodes=3,
                          checkpoint_every=1024, log_every=2, resume=True, checkpoint="/a/run/checkpoints/last.pt",
                          init_from="zoo:lift-cube", init_widen=True, progress=False, collect=True,
                          collector=CollectorSettings(num_workers=3, backend="ray", sync=False), schedule=schedule,
                          config=read.config, config_yaml=read.config_yaml)
     assert read == expect, _differ(read, expect)
-    assert read.update_threads == 2 and not read.collector.in_process
+    assert read.update_threads == 2 and not read.collector.in_process and read.end == 2048
     # the record is the config itself: what the checkpoint and the logger wrote from the DictConfig
     assert read.config_yaml == OmegaConf.to_yaml(cfg)
     assert read.config == OmegaConf.to_container(cfg, resolve=True) and flat_config(read.config) == flat_config(cfg)
@@ -114,6 +114,9 @@ def test_an_older_runs_config_keeps_the_defaults_of_the_keys_it_lacks():
     ("collector.num_workers=0", r"collector\.num_workers=0: an integer >= 1"),
     ("device=3", r"device=3: a torch device name"),
     ("init_from=7", r"init_from=7: a checkpoint's path, zoo:<name> or null"),
+    ("stop_frames=0", r"stop_frames=0: an integer >= 1 or null"),
+    ("stop_frames=800000", r"stop_frames=800000 is beyond total_frames=700000: the run would never stop early; "
+                           r"give stop_frames <= total_frames \(or null to train to total_frames\)"),
     ("+collector.threads=2", r"collector: unknown keys \['threads'\]; the collector group's keys are \['num_workers', "
                              r"'backend', 'sync'\]"),
     ("+eval.fps=10", r"eval: unknown keys \['fps'\]"),

@@ -16,6 +16,9 @@ defaults:
 
 seed: 0
 total_frames: ${task.total_frames}  # Table 4.3, per task
+stop_frames: null                   # stop early at this many frames (checkpoint, then the evaluation) while PPO's learning
+                                    # rate still anneals over total_frames; resume=true without it goes on to
+                                    # total_frames (null: train to total_frames; rotate's spin stage: docs/tasks.md)
 device: cpu
 eval_episodes: 20                   # episodes per policy in the end-of-training evaluation
 eval_every: 0                       # frames between intermediate evaluations logged as eval/metric (0: none)

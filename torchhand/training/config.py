@@ -2,7 +2,8 @@
 
 Any short run (a small ``total_frames`` on the command line) must still train, log losses and save
 a checkpoint, so the sizes that a long run uses shrink to fit a short one. ``total_frames`` is
-rounded up to a whole number of collector batches, so a resumed run ends at exactly the same count.
+rounded up to a whole number of collector batches, so a resumed run ends at exactly the same count
+(and ``stop_frames``, where a run stops early, likewise).
 """
 
 from __future__ import annotations
@@ -48,6 +49,12 @@ def fit_budget(cfg: DictConfig) -> tuple[DictConfig, list[str]]:
     if rounded != total:
         notes.append(f"total_frames: {total} -> {rounded} (a whole number of {fpb}-frame batches)")
         cfg.total_frames = rounded
+    stop = cfg.get("stop_frames")
+    if isinstance(stop, int) and not isinstance(stop, bool) and 1 <= stop <= total:  # (else refused by name later)
+        stop_rounded = min(rounded, math.ceil(stop / fpb) * fpb)  # the collector stops on a batch's end
+        if stop_rounded != stop:
+            notes.append(f"stop_frames: {stop} -> {stop_rounded} (a whole number of {fpb}-frame batches)")
+            cfg.stop_frames = stop_rounded
     every = max(fpb, min(int(cfg.checkpoint_every), max(fpb, rounded // 2)))
     every = math.ceil(every / fpb) * fpb
     if every != cfg.checkpoint_every:

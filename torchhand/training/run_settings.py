@@ -71,7 +71,8 @@ class RunSettings:
     once (:func:`run_settings`) or written by hand.
 
     The fields are the top-level keys of ``conf/config.yaml`` that ``train`` reads (same defaults;
-    ``total_frames`` and ``run_dir`` have none: the task's budget and Hydra's directory), with
+    ``total_frames`` and ``run_dir`` have none: the task's budget and Hydra's directory;
+    ``stop_frames``, where the run stops before ``total_frames``: :attr:`end`), with
     ``collector`` (the group, :class:`CollectorSettings`), ``video`` and ``video_episodes`` (the
     ``eval`` group's ``eval.video`` and ``eval.video_episodes``) and ``schedule`` (the task's
     ``task.train_options.schedule``, which the loop applies: not an env option). A value the
@@ -84,6 +85,7 @@ class RunSettings:
 
     total_frames: int
     run_dir: str
+    stop_frames: int | None = None
     seed: int = 0
     device: str = "cpu"
     torch_threads: int | None = None
@@ -121,12 +123,24 @@ class RunSettings:
         if self.schedule is not None and not isinstance(self.schedule, Mapping):
             found.append(f"task.train_options.schedule={self.schedule!r}: {{name: {{start, end, frames}}}} or null, "
                          "e.g. {weights.drop: {start: 0, end: -10, frames: 200000}}")
+        if isinstance(self.stop_frames, int) and isinstance(self.total_frames, int) and self.stop_frames > self.total_frames:
+            found.append(f"stop_frames={self.stop_frames} is beyond total_frames={self.total_frames}: the run would never "
+                         f"stop early; give stop_frames <= total_frames (or null to train to total_frames)")
         if self.keep_best is True and not self.eval_every:
             found.append("keep_best=true picks the best of the intermediate evaluations, and there are none: "
                          "set eval_every=N (frames between them, e.g. eval_every=50000) or drop keep_best")
         if not isinstance(self.collector, CollectorSettings):
             found.append(f"collector={self.collector!r}: the collector group (CollectorSettings)")
         refuse(found)
+
+    @property
+    def end(self) -> int:
+        """The frame count this run trains to: ``stop_frames`` where given, else ``total_frames``.
+
+            >>> RunSettings(total_frames=2000000, stop_frames=1597440, run_dir="outputs/spin").end
+            1597440
+        """
+        return self.total_frames if self.stop_frames is None else self.stop_frames
 
     @property
     def update_threads(self) -> int:
@@ -183,6 +197,7 @@ def run_settings(cfg: DictConfig | RunSettings) -> RunSettings:
     return RunSettings(
         total_frames=cfg.total_frames,
         run_dir=_path(cfg.run_dir),
+        stop_frames=cfg.get("stop_frames"),
         seed=cfg.seed,
         device=top("device"),
         torch_threads=cfg.get("torch_threads"),

@@ -118,6 +118,8 @@ _TORCH_THREADS = _int("threads for torch; null for every core (the default: $TOR
 RULES: dict[str, Rule] = {
     "seed": _int("the run's random seed", 0, 0),
     "total_frames": _int("frames to train", 700000, 1),
+    "stop_frames": _int("frames at which the run stops early, its learning rate annealed over total_frames; null: total_frames",
+                        1600000, 1, nullable=True),
     "eval_episodes": _int("episodes of the final evaluation", 20, 1),
     "eval_every": _int("frames between intermediate evaluations, 0 for none", 0, 0),
     "eval_every_episodes": _int("episodes per intermediate evaluation", 32, 1),

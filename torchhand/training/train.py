@@ -266,7 +266,9 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
                          + ("" if rs.init_widen else " (init_widen=true starts from a policy of fewer action inputs)"))
         load_policy_into(start, agent, env, with_optimizers=False)
 
-    total = rs.total_frames
+    # total spans the learning rate's annealing and the schedules; end is where this run stops
+    # (stop_frames: rotate's spin stage is 1.6M frames of a 2M run, then its second stage starts there)
+    total, end = rs.total_frames, rs.end
     logger = make_run_logger(log, run.dir, purge_step=frames or None)
     if frames == 0:
         logger.text("config", rs.config_yaml)
@@ -274,22 +276,22 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     stats: dict[str, float] = {}
     start_time = time.perf_counter()
     timings = Timings()
-    if frames < total:
+    if frames < end:
         stop = GracefulStop().__enter__()  # from here a signal ends the run after a batch, with a checkpoint
         try:
             schedule = _schedule(rs, env, frames)
             # (it steps the env once)
-            collector = make_collector(rs, env, agent.policy, total - frames, frames, settings, algo)
+            collector = make_collector(rs, env, agent.policy, end - frames, frames, settings, algo)
             best = _best_checkpoint(rs, settings, algo, run, agent, env, resumed=resume_from is not None)
             hooks = _hooks(rs, settings, algo, run, agent, env, logger, stop, timings, frames=frames, total=total,
                            last_good=str(run.last) if resume_from else None, on_eval=on_eval, schedule=schedule,
-                           best=best)
+                           best=best, end=end)
         except BaseException:
             stop.__exit__()
             logger.close()
             raise
         try:
-            frames = run_loop(collector, agent, hooks, frames=frames, total=total, stats=stats,
+            frames = run_loop(collector, agent, hooks, frames=frames, total=total, end=rs.stop_frames, stats=stats,
                               stop_requested=lambda: stop.requested,
                               on_phase=lambda phase: _torch_threads(rs, settings, collecting=phase == "collect"))
         finally:
@@ -318,6 +320,9 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     logger.hparams(rs.config, evaluation)  # the resolved config, flattened as the DictConfig was
     logger.close()
     _summary(settings, algo, fm, log, run, frames, elapsed, collect_time, update_time, notes, results)
+    if frames < total:
+        report(f"stopped at stop_frames={rs.stop_frames} of total_frames={total}; to go on to {total}:\n  "
+               f"{resume_command(rs, run, without=('stop_frames',))}")
     if best_results is not None:
         report(f"\nbest intermediate evaluation's policy ({run.best}, {best_results['frames']} frames), "
                f"{rs.eval_episodes} episodes:\n\n{format_table(settings.task, best_results)}\n  evaluation: {run.eval_best_json}")
@@ -339,7 +344,7 @@ def _schedule(rs: RunSettings, env, frames: int) -> TaskSchedule | None:
 
 def _hooks(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, logger, stop, timings, *,
            frames: int, total: int, last_good, on_eval, schedule: TaskSchedule | None = None,
-           best: BestCheckpoint | None = None) -> list:
+           best: BestCheckpoint | None = None, end: int | None = None) -> list:
     """The run's hooks, in the loop's order (torchhand.training.hooks says why this order)."""
     task = settings.task
     checkpoints = PeriodicCheckpoint(functools.partial(_checkpoint, rs, settings, algo, run, agent, env),
@@ -359,20 +364,22 @@ def _hooks(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent,
         ScalarLogger(logger, rs.log_every),
         checkpoints,
         DivergenceGuard(agent.guard, rs.max_skipped_updates, checkpoints),
-        ProgressBar(total=total, initial=frames, desc=f"{task}/{settings.object} {algo.name}",
+        ProgressBar(total=total if end is None else end, initial=frames, desc=f"{task}/{settings.object} {algo.name}",
                     metric_key=TASKS[task].metric_key, enabled=rs.progress),
         StopOnSignal(stop, checkpoints, lambda text: report(f"{text} Resume with:\n  {resume_command(rs, run)}", stderr=True)),
     ]
     return hooks
 
 
-def resume_command(rs: RunSettings | None, run) -> str:
+def resume_command(rs: RunSettings | None, run, *, without: tuple[str, ...] = ()) -> str:
     """The command that continues this run where it stopped: the overrides it was started with
-    (Hydra's record of them in ``<run_dir>/.hydra/overrides.yaml``), ``resume=true`` and its directory.
-    Everything comes from ``run``'s directory: ``rs`` (the run's settings, or ``None``) is not read."""
+    (Hydra's record of them in ``<run_dir>/.hydra/overrides.yaml``) less the keys in ``without``,
+    ``resume=true`` and its directory. Everything comes from ``run``'s directory: ``rs`` (the run's
+    settings, or ``None``) is not read."""
     record = run.dir / ".hydra" / "overrides.yaml"
     overrides = [str(o) for o in OmegaConf.load(record)] if record.is_file() else []
-    kept = [o for o in overrides if not o.startswith(("resume=", "hydra.run.dir=", "run_dir=", "checkpoint="))]
+    dropped = ("resume=", "hydra.run.dir=", "run_dir=", "checkpoint=", *(f"{key}=" for key in without))
+    kept = [o for o in overrides if not o.lstrip("+~").startswith(dropped)]
     # the command this run was started with: the installed one, or the recipe in a clone
     prog = "torchhand-train" if Path(sys.argv[0]).name == "torchhand-train" else "python -m recipes.train"
     # resume from the primary config the run was composed from: Hydra's record names it

@@ -25,6 +25,7 @@ class Step:
     update_s: float                 # ... and of its update
     stats: dict[str, float] = field(default_factory=dict)
     stop_requested: bool = False    # a signal arrived: the run ends after this batch (StopOnSignal)
+    end: int | None = None          # stop_frames: where this run stops, before ``total`` (None: at ``total``)
 
     @property
     def fps(self) -> float:
@@ -32,7 +33,8 @@ class Step:
 
     @property
     def last(self) -> bool:
-        return self.frames >= self.total
+        """The run's last batch: its budget reached, or the ``stop_frames`` it stops at."""
+        return self.frames >= (self.total if self.end is None else min(self.end, self.total))
 
 
 class Hook:
