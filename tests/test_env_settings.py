@@ -70,3 +70,24 @@ def test_obs_norm_decay_one_weighs_every_step_the_same():
         means[decay] = norm.state_dict()["_extra_state"]["loc.-|-.state"].item()
     assert means[1.0] == pytest.approx(2.0, abs=1e-3)
     assert means[0.99] > 2.9
+
+
+def test_obs_norm_decay_counts_frames_not_steps():
+    """The documented memory of the default decay (docs/configs.md): 0.9999 per frame, and a step of
+    32 hands is 32 frames, so after the state's mean jumps from 1 to 3 the running mean has moved
+    1 - 1/e of the way in ~313 steps (10,000 frames), not in 10,000 steps."""
+    import math
+
+    from tensordict import TensorDict
+
+    from torchhand.transforms import StableVecNorm
+
+    norm = StableVecNorm(in_keys=["state"], decay=0.9999, eps=1e-2, reduce_batch_dims=True)
+    for value in [1.0] * 5000 + [3.0] * 313:
+        td = TensorDict({"state": torch.full((32, 1), value)}, [32])
+        norm._step(td.clone(), td.clone())
+    stats = norm.state_dict()["_extra_state"]
+    loc, count = stats["loc.-|-.state"].item(), stats["count.-|-.state"].item()
+    assert count == 32 * 5313
+    # the bias-corrected mean VecNormV2 normalizes with (1 - decay**count ~ 1 after 170k frames)
+    assert loc / (1 - 0.9999 ** count) == pytest.approx(1 + 2 * (1 - math.exp(-32 * 313 * 1e-4)), abs=0.01)

@@ -124,7 +124,8 @@ class EnvSettings:
             # touch sensors are zero most of the time, and a first contact must not blow up the input.
             # StableVecNorm, not VecNormV2: VecNormV2's variance of a near-constant entry can round
             # below zero and make the whole batch's state NaN (transforms/obs_norm.py).
-            # obs_norm_decay: the moving average forgets at 0.9999 per step (~320k frames of 32 hands).
+            # obs_norm_decay: the moving average forgets at 0.9999 per frame (VecNormV2 weighs a step of
+            # n hands 1 - decay**n): ~10,000 frames of memory, ~313 steps of 32 hands.
             # A policy that settles into one behaviour shrinks the variances it sees, so a small
             # deviation then saturates the clipped input: rotate's second stage on the egg collapsed so
             # at ~350k frames twice (docs/tasks.md). 1.0 weighs every step the same.

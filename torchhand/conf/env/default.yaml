@@ -7,5 +7,5 @@ backend: native                    # native (batched MuJoCo rollout) or gym (gym
 num_envs: 32                       # hands stepped together by the native backend (gym: 1)
 num_threads: null                  # rollout threads; null = one per core
 obs_norm: true                     # running mean/std of the state (torchrl VecNormV2)
-obs_norm_decay: 0.9999             # its moving average's decay per step of the batch (~10,000 steps of memory);
+obs_norm_decay: 0.9999             # its moving average's decay per frame (~10,000 frames of memory: ~313 steps of 32 hands);
                                    # 1.0: every step weighs the same (no forgetting: a fine-tuning stage keeps its start's scale)
