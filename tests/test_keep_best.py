@@ -4,6 +4,7 @@ intermediate evaluations play validation episodes, never the final evaluation's;
 evaluation of a checkpoint other than ``last.pt`` goes beside the run's ``eval.json``, not over it."""
 
 import json
+import shutil
 
 import pytest
 import torch
@@ -102,6 +103,43 @@ def test_a_resumed_run_keeps_the_best_it_had(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "eval_best.json").read_text())["frames"] == 2048
 
 
+def test_a_run_continued_from_before_its_best_picks_the_best_afresh(tmp_path, monkeypatch):
+    """``checkpoint=frames_N.pt`` earlier than best.pt discards the history best.pt came from: its
+    0.9 is not this run's, so a lower score becomes the best, and when the last policy is that best,
+    eval_best.json reports it (with best.pt's 4096 frames taken for this run's, eval_best.json gave
+    the new last policy's numbers under the discarded policy's name)."""
+    scripted(monkeypatch, [0.1, 0.2, 0.3, 0.9])
+    train(smoke(tmp_path, "keep_best=true"))
+    assert load_checkpoint(tmp_path / "checkpoints" / "best.pt")["meta"]["best"]["frames"] == 4096
+    scripted(monkeypatch, [0.4, 0.5])
+    with pytest.warns(UserWarning, match=r"best\.pt is not taken as this run's best so far: it is from 4096 frames, "
+                                         r"after the 2048 this run continues from"):
+        train(smoke(tmp_path, "keep_best=true", f"checkpoint={tmp_path / 'checkpoints' / 'frames_000002048.pt'}"))
+    best = load_checkpoint(tmp_path / "checkpoints" / "best.pt")["meta"]["best"]
+    assert best["frames"] == 4096 and best["metric"] == pytest.approx(0.5)  # the new history's 4096
+    held = json.loads((tmp_path / "eval_best.json").read_text())
+    assert held["best"]["metric"] == pytest.approx(0.5)
+
+
+def test_another_runs_best_pt_in_the_directory_is_never_this_runs(tmp_path, monkeypatch):
+    """A new run in a directory that holds an earlier run's best.pt, ending with no best of its own
+    (its one evaluation not finite), then resumed: the old file is never evaluated as this run's."""
+    scripted(monkeypatch, [0.9, 0.9])
+    train(smoke(tmp_path, "keep_best=true", "total_frames=2048"))
+    (tmp_path / "eval_best.json").unlink()
+    # the next run evaluates only every 8192 frames, so once, at its end, and that scores NaN: no best
+    scripted(monkeypatch, [float("nan")])
+    with pytest.warns(UserWarning, match="this run has no best policy to evaluate: no intermediate evaluation ran"):
+        train(smoke(tmp_path, "keep_best=true", "total_frames=4096", "eval_every=8192", "seed=1"))
+    assert not (tmp_path / "eval_best.json").exists()
+    # resumed (at its last frame), the old best.pt is another run's: still not evaluated
+    with pytest.warns(UserWarning, match="written by another run in this directory"):
+        train(smoke(tmp_path, "keep_best=true", "total_frames=4096", "eval_every=8192", "seed=1", "resume=true"))
+    assert not (tmp_path / "eval_best.json").exists()
+    assert load_checkpoint(tmp_path / "checkpoints" / "best.pt")["meta"]["run_id"] != \
+        load_checkpoint(tmp_path / "checkpoints" / "last.pt")["meta"]["run_id"]
+
+
 def test_when_the_last_policy_is_the_best_its_evaluation_is_best_pts(tmp_path, monkeypatch):
     scripted(monkeypatch, [0.1, 0.2])
     played = []
@@ -155,8 +193,9 @@ def test_evaluating_an_earlier_checkpoint_writes_beside_the_runs_evaluation(best
     assert own["frames"] == 1024 and own["checkpoint"] == str(checkpoint)
 
 
-def test_recipes_evaluate_takes_torch_threads_and_names_the_file_it_wrote(best_run):
-    run_dir, _, _ = best_run
+def test_recipes_evaluate_takes_torch_threads_and_names_the_file_it_wrote(best_run, tmp_path):
+    run_dir = tmp_path / "run"  # a copy: the evaluation below replaces eval_best.json, which other tests read
+    shutil.copytree(best_run[0], run_dir)
     threads = torch.get_num_threads()
     torch.set_num_threads(2)  # (a test worker may already run on one)
     try:

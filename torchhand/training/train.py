@@ -10,6 +10,7 @@ import logging
 import os
 import sys
 import time
+import uuid
 from pathlib import Path
 
 import torch
@@ -162,9 +163,13 @@ class Run:
         self.best = self.checkpoints / "best.pt"  # keep_best=true: the best intermediate evaluation's policy
         self.eval_best_json = self.dir / eval_path(self.best).name
         self.transitions = self.dir / "transitions"
+        # who writes this directory's checkpoints: drawn when a run starts from frame 0, carried on by
+        # every resume (meta["run_id"]); best.pt of another run, an earlier one in the same
+        # directory, is never taken for this one's
+        self.id: str | None = None
 
 
-def _payload(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, agent, env, frames: int) -> dict:
+def _payload(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, frames: int) -> dict:
     norm = obs_norm_of(env)
     modules = {name: m.state_dict() for name, m in agent.modules().items()}
     if norm is not None:
@@ -177,6 +182,7 @@ def _payload(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, agent, en
             "synergy": settings.synergy,
             "frames": frames,
             "total_frames": rs.total_frames,
+            "run_id": run.id,
             "config": rs.config_yaml,  # the resolved config: resume=true and check_same_recipe read it back
             "provenance": provenance(torch_threads=rs.update_threads),
         },
@@ -245,6 +251,8 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         with named(*(("checkpoint", rs.checkpoint) if rs.checkpoint else ("resume", "true"))):
             payload = load_checkpoint(resume_from)
     frames = start_frames = int(payload["meta"]["frames"]) if payload else 0
+    # a checkpoint from before run ids gets one now (its best.pt is then judged by its frames alone)
+    run.id = (payload["meta"].get("run_id") if payload else None) or uuid.uuid4().hex
     if payload:  # before anything is built: a refused resume costs nothing and names the overrides to pass
         check_same_recipe(payload["meta"], settings, algo=algo)
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
@@ -276,13 +284,14 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     stats: dict[str, float] = {}
     start_time = time.perf_counter()
     timings = Timings()
+    best = None  # keep_best's hook, where the run trains
     if frames < end:
         stop = GracefulStop().__enter__()  # from here a signal ends the run after a batch, with a checkpoint
         try:
             schedule = _schedule(rs, env, frames)
             # (it steps the env once)
             collector = make_collector(rs, env, agent.policy, end - frames, frames, settings, algo)
-            best = _best_checkpoint(rs, settings, algo, run, agent, env, resumed=resume_from is not None)
+            best = _best_checkpoint(rs, settings, algo, run, agent, env, resumed=payload, frames=frames)
             hooks = _hooks(rs, settings, algo, run, agent, env, logger, stop, timings, frames=frames, total=total,
                            last_good=str(run.last) if resume_from else None, on_eval=on_eval, schedule=schedule,
                            best=best, end=end)
@@ -304,7 +313,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
         _eval_video(rs, settings, agent.policy, env, run, logger, frames)
     write_eval(run.eval_json, settings.object, results, task=task, checkpoint=str(run.last), frames=frames,
                provenance=started_with)
-    best_results = _evaluate_best(rs, settings, run, agent, env, started_with, results, frames) if rs.keep_best else None
+    best_results = _evaluate_best(rs, settings, run, agent, env, started_with, results, frames, best) if rs.keep_best else None
     collect_time, update_time = timings.collect_s, timings.update_s
     final = {"frames": frames, **stats, "perf/train_s": elapsed, "perf/collect_total_s": collect_time,
              "perf/update_total_s": update_time, "perf/frames_trained": frames - start_frames}
@@ -396,7 +405,7 @@ def _checkpoint(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, a
     previous ones) when a weight or a normalization statistic is not finite."""
     import warnings
 
-    snapshot = _payload(rs, settings, algo, agent, env, frames)
+    snapshot = _payload(rs, settings, algo, run, agent, env, frames)
     if not is_finite_state(snapshot["modules"]):
         warnings.warn(f"frames {frames}: non-finite weights or statistics; the checkpoint is not written and "
                       f"{run.last} keeps the last good one", stacklevel=2)
@@ -430,20 +439,49 @@ def _best_then(best: BestCheckpoint, on_eval, frames: int, metric: float) -> Non
 
 
 def _best_checkpoint(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, *,
-                     resumed: bool) -> BestCheckpoint | None:
-    """``keep_best=true``: the hook that writes ``checkpoints/best.pt``; a resumed run goes on from
-    the best its ``best.pt`` records (a new run in the same directory starts over)."""
+                     resumed: dict | None, frames: int) -> BestCheckpoint | None:
+    """``keep_best=true``: the hook that writes ``checkpoints/best.pt``. A resumed run (``resumed``:
+    the checkpoint it continues, at ``frames``) goes on from the best its ``best.pt`` records when
+    that policy lies on the history being continued: written by the same run (its run id) at or
+    before ``frames``. A new run in the same directory starts over, as does a run continued from an
+    earlier checkpoint than best.pt's (``checkpoint=frames_N.pt``: the later history is discarded)."""
     if not rs.keep_best:
         return None
-    held = load_checkpoint(run.best)["meta"].get("best") if resumed and run.best.is_file() else None
     save = functools.partial(_save_best, rs, settings, algo, run, agent, env)
+    held = _held_best(run, resumed, frames) if resumed is not None and run.best.is_file() else None
     return BestCheckpoint(save, best=held["metric"] if held else None, frames=held["frames"] if held else None)
+
+
+def _held_best(run, resumed: dict, frames: int) -> dict | None:
+    """best.pt's record (``meta["best"]``) if it belongs to the history a resume continues, else
+    ``None`` with a warning that says why it is not taken (the file stays until a new best replaces it)."""
+    import warnings
+
+    meta = load_checkpoint(run.best)["meta"]
+    held, mine, theirs = meta.get("best"), resumed["meta"].get("run_id"), meta.get("run_id")
+    why = None
+    if held is None:
+        why = "it records no best evaluation"
+    elif mine is not None and theirs is not None and mine != theirs:
+        why = "it was written by another run in this directory"
+    elif int(held["frames"]) > frames:
+        why = (f"it is from {held['frames']} frames, after the {frames} this run continues from (that later "
+               f"history is not this run's)")
+    if why is None:
+        return held
+    warnings.warn(f"keep_best=true: {run.best} is not taken as this run's best so far: {why}; the best is "
+                  f"picked afresh from this run's evaluations", stacklevel=3)
+    return None
 
 
 def _save_best(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, frames: int,
                metric: float) -> str | None:
-    snapshot = _payload(rs, settings, algo, agent, env, frames)
+    import warnings
+
+    snapshot = _payload(rs, settings, algo, run, agent, env, frames)
     if not is_finite_state(snapshot["modules"]):
+        warnings.warn(f"frames {frames}: the best evaluation so far ({metric:.4g}), but non-finite weights or "
+                      f"statistics: {run.best} is not written", stacklevel=2)
         return None
     snapshot["meta"]["best"] = {"frames": int(frames), "metric": float(metric), "metric_key": TASKS[settings.task].metric_key,
                                 "episodes": rs.eval_every_episodes,
@@ -454,19 +492,31 @@ def _save_best(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, ag
 
 
 def _evaluate_best(rs: RunSettings, settings: EnvSettings, run, agent, env, started_with: dict,
-                   last: dict, last_frames: int) -> dict | None:
+                   last: dict, last_frames: int, best: BestCheckpoint | None) -> dict | None:
     """The final evaluation again, of ``best.pt``'s policy: the same episodes (seed) as the last
     policy's (``last``, at ``last_frames``), into ``eval_best.json``, beside the random policy's
-    from ``last`` (it does not depend on the policy; nor is the last policy played again when it
-    is the best). ``None`` (and a warning) when no evaluation was ever run."""
+    from ``last`` (evaluate_run plays it on an env of its own, so it does not depend on the
+    trained policy; nor is the last policy played again when it is the best). ``None`` (and a
+    warning) when this run has no best: no intermediate evaluation ran, or none could be kept.
+
+    ``best``: the run's :class:`BestCheckpoint` (``None`` when the run trained no further: then
+    best.pt is judged as a resume judges it)."""
     import warnings
 
-    if not run.best.is_file():
-        warnings.warn(f"keep_best=true but no {run.best}: the run ended before its first intermediate evaluation "
-                      f"(eval_every={rs.eval_every})", stacklevel=2)
+    if best is None:  # a finished run evaluated again (resume=true at its last frame)
+        held = _held_best(run, {"meta": {"run_id": run.id}}, last_frames) if run.best.is_file() else None
+        best_frames = None if held is None else int(held["frames"])
+    else:
+        best_frames = best.frames
+    if best_frames is None:
+        warnings.warn(f"keep_best=true but this run has no best policy to evaluate: no intermediate evaluation "
+                      f"ran (eval_every={rs.eval_every}), or none was finite and could be written to {run.best}",
+                      stacklevel=2)
         return None
     payload = load_checkpoint(run.best)
     frames = int(payload["meta"]["frames"])
+    if frames != best_frames:  # (BestCheckpoint wrote or took exactly this file)
+        raise RuntimeError(f"{run.best} holds {frames} frames, the run's best was at {best_frames}")
     if frames == last_frames:  # the last policy was the best: its evaluation is best.pt's
         trained = last["trained"]
     else:
