@@ -131,7 +131,30 @@ def test_the_random_baseline_is_seeded_per_run(monkeypatch):
     seen = []
     monkeypatch.setattr(loading, "eval_env", lambda cfg, train_env, **kw: None)
     monkeypatch.setattr(loading, "trained_vs_random",
-                        lambda env, policy, episodes, task, *, random_seed=0: seen.append(random_seed))
+                        lambda env, policy, episodes, task, *, random_seed=0, random_env=None: seen.append(random_seed))
     for seed in (0, 1):
         loading.evaluate_run(OmegaConf.create({"seed": seed, "task": {"name": "lift"}}), None, None, episodes=1)
     assert seen == [loading.EVAL_SEED_OFFSET, loading.EVAL_SEED_OFFSET + 1]
+
+
+def test_the_random_baseline_does_not_depend_on_the_policy_beside_it():
+    """evaluate_run plays the random policy on an env of its own: beside a policy whose episodes
+    end early (a hand driven to -1 drops the egg in ~110 steps) or one that holds still for all 200,
+    the random column is the same numbers (played after the trained policy on the same env, its
+    starts followed the resets that the trained policy's episode lengths had drawn)."""
+    from tensordict.nn import TensorDictModule
+
+    from torchhand.training import EnvSettings
+    from torchhand.training.evaluate import evaluate_run
+
+    settings = EnvSettings("lift", "egg", num_envs=4, obs_norm=False, options={"max_steps": 200})
+    env = settings.make(seed=0)
+
+    def constant(value):
+        return TensorDictModule(lambda state: torch.full((*state.shape[:-1], env.action_spec.shape[-1]), value),
+                                in_keys=[keys.STATE], out_keys=[keys.ACTION])
+
+    results = [evaluate_run(settings, constant(v), env, episodes=8, seed=2) for v in (-1.0, 0.0)]
+    lengths = [r["trained"]["episode_length"]["mean"] for r in results]
+    assert lengths[0] != lengths[1]  # the premise: the two policies' episodes end at other times
+    assert results[0]["random"] == results[1]["random"]

@@ -244,10 +244,11 @@ def test_evaluate_run_takes_the_env_settings_and_the_seed(monkeypatch):
     seen = []
     monkeypatch.setattr(evaluate_module, "eval_env", lambda settings, train_env, **kw: seen.append((settings, kw)))
     monkeypatch.setattr(evaluate_module, "trained_vs_random",
-                        lambda env, policy, episodes, task, *, random_seed=0: seen.append((task, random_seed)))
+                        lambda env, policy, episodes, task, *, random_seed=0, random_env=None: seen.append((task, random_seed)))
     settings = EnvSettings("rotate", "pen")
     evaluate_module.evaluate_run(settings, None, None, episodes=3, seed=5)
-    assert seen == [(settings, {"seed": 5, "object": None, "episodes": 3}), ("rotate", EVAL_SEED_OFFSET + 5)]
+    # two envs made alike: the trained policy's and the random one's
+    assert seen == [(settings, {"seed": 5, "object": None, "episodes": 3})] * 2 + [("rotate", EVAL_SEED_OFFSET + 5)]
     with pytest.raises(TypeError, match="seed"):
         evaluate_module.evaluate_run(settings, None, None, episodes=3)
 

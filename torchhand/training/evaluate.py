@@ -127,10 +127,18 @@ def _batched_episodes(env, policy, episodes: int, limit: int):
         left -= n_hands
 
 
-def trained_vs_random(env, policy, episodes: int, task: str, *, random_seed: int = 0) -> dict:
-    """The Table 4.4 pair: ``policy`` (deterministic) and a uniform random policy, on the same env."""
+def trained_vs_random(env, policy, episodes: int, task: str, *, random_seed: int = 0, random_env=None) -> dict:
+    """The Table 4.4 pair: ``policy`` (deterministic) and a uniform random policy.
+
+    ``random_env``: a second env made as ``env`` was (same seed), for the random policy. Played on
+    ``env`` after the trained policy, the random policy's starts and goals depend on how long the
+    trained policy's episodes lasted (their resets draw from the env's generator); on an env of its
+    own they depend on the seed alone, its first episodes start where the trained policy's did, and
+    one random evaluation stands beside any policy evaluated on that seed (``keep_best``'s best.pt).
+    ``None``: both play ``env``, one after the other."""
     return {"trained": evaluate_policy(env, policy, episodes, task),
-            "random": evaluate_policy(env, None, episodes, task, random_seed=random_seed)}
+            "random": evaluate_policy(env if random_env is None else random_env, None, episodes, task,
+                                      random_seed=random_seed)}
 
 
 def format_table(task: str, results: dict) -> str:
@@ -210,8 +218,8 @@ def evaluate_run(settings, policy, train_env, *, episodes: int, object: str | No
         seed, task = (settings.seed if seed is None else seed), settings.task.name
     # the random policy's actions are seeded per run too (the run's evaluation seed): with one
     # action stream for every run, a sweep's random baselines differed only through the starts
-    env = eval_env(settings, train_env, seed=seed, object=object, episodes=episodes)
-    return trained_vs_random(env, policy, episodes, task, random_seed=int(seed) + EVAL_SEED_OFFSET)
+    env, random_env = (eval_env(settings, train_env, seed=seed, object=object, episodes=episodes) for _ in range(2))
+    return trained_vs_random(env, policy, episodes, task, random_seed=int(seed) + EVAL_SEED_OFFSET, random_env=random_env)
 
 
 class EvaluationExists(UserError):
@@ -250,7 +258,9 @@ def evaluate_checkpoint(
     path = Path(out) if out else eval_path(checkpoint)
     if not overwrite:
         _refuse_to_replace(path, object, episodes)
-    results = trained_vs_random(env, policy, episodes, cfg.task.name, random_seed=seed) if random else {
+    # the random policy on an env of its own, made alike (trained_vs_random says why)
+    random_env = load_policy(checkpoint, object=object, seed=seed, episodes=episodes)[0] if random else None
+    results = trained_vs_random(env, policy, episodes, cfg.task.name, random_seed=seed, random_env=random_env) if random else {
         "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
     write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"],
                trained_with=payload["meta"].get("provenance"))
