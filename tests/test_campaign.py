@@ -90,7 +90,7 @@ def test_the_command_adds_a_seed_from_the_root_and_rewrites_the_file(tmp_path, c
     assert doc["rows"][2]["metric_per_seed"] == [0.5, 2.5, 4.0]
     assert doc["probability_of_improvement"][0]["n_y"] == 3
     assert main([str(path), "--check"]) == 0
-    assert not list(tmp_path.glob(".c.json.tmp"))  # written atomically, no temp file left
+    assert not list(tmp_path.glob(".c.json*.tmp"))  # written atomically, no temp file left
 
 
 @pytest.mark.parametrize("spec, message", [

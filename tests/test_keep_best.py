@@ -213,3 +213,22 @@ def test_a_zoo_export_takes_the_evaluation_of_the_checkpoint_it_exports(best_run
     assert zoo.evaluation_of_run(run_dir / "checkpoints" / "best.pt")["frames"] == 2048
     with pytest.raises(UserError, match=r"no evaluation of .*frames_000003072\.pt \(3072 frames\).*recipes\.evaluate checkpoint="):
         zoo.evaluation_of_run(run_dir / "checkpoints" / "frames_000003072.pt")
+
+
+def test_a_zoo_export_records_the_seed_its_episodes_were_played_on(best_run, tmp_path):
+    """metrics.json's eval_seed is the evaluation's own: the run's final one (seed 0 +
+    EVAL_SEED_OFFSET), or whatever seed recipes.evaluate was given; the command the refusal prints
+    plays the run's final evaluation's episodes; an evaluation on another object only is refused
+    with a message, not a KeyError."""
+    run_dir = tmp_path / "run"
+    shutil.copytree(best_run[0], run_dir)
+    assert zoo.evaluation_of_run(run_dir / "checkpoints" / "last.pt")["eval_seed"] == EVAL_SEED_OFFSET
+    frames = run_dir / "checkpoints" / "frames_000003072.pt"
+    with pytest.raises(UserError, match=rf"recipes\.evaluate checkpoint={frames} episodes=1000 seed={EVAL_SEED_OFFSET} first"):
+        zoo.evaluation_of_run(frames)
+    evaluate_checkpoint(frames, episodes=2, seed=7)
+    assert zoo.evaluation_of_run(frames)["eval_seed"] == 7
+    other = run_dir / "checkpoints" / "frames_000001024.pt"
+    evaluate_checkpoint(other, episodes=2, object="pen")
+    with pytest.raises(UserError, match=r"has no evaluation of .*frames_000001024\.pt on egg, the object it was trained on"):
+        zoo.evaluation_of_run(other)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from torchhand.atomic import write_json_atomic
+from torchhand.atomic import locked, write_json_atomic
 from torchhand.checkpoint_io import ZOO_DIR, ZOO_PREFIX, eval_path, load_checkpoint, run_dir_of, save_checkpoint
 from torchhand.checkpoint_io import zoo_available as available
 from torchhand.checkpoint_io import zoo_path as path
@@ -57,9 +57,10 @@ def export(checkpoint: str | Path, name: str, *, evaluation: dict, out_dir: str 
     meta = {**payload["meta"], "zoo": {"name": name, "source": str(checkpoint)}}
     out_dir = Path(out_dir)
     file = save_checkpoint(out_dir / f"{name}.pt", {"meta": meta, "modules": modules})
-    table = json.loads((out_dir / "metrics.json").read_text()) if (out_dir / "metrics.json").is_file() else {}
-    table[name] = evaluation
-    write_json_atomic(out_dir / "metrics.json", table)
+    with locked(out_dir / "metrics.json"):  # two exports at once: both entries kept
+        table = json.loads((out_dir / "metrics.json").read_text()) if (out_dir / "metrics.json").is_file() else {}
+        table[name] = evaluation
+        write_json_atomic(out_dir / "metrics.json", table)
     return file
 
 
@@ -69,16 +70,23 @@ def evaluation_of_run(checkpoint: str | Path, *, seed: int | None = None) -> dic
     ``recipes.evaluate checkpoint=...`` writes; ``eval.json`` where it records this checkpoint's frames)."""
     payload = load_checkpoint(checkpoint)
     meta = payload["meta"]
-    data = _evaluation_file(checkpoint, int(meta["frames"]))
-    res = data["results"][meta["object"]]
+    data, file = _evaluation_file(checkpoint, int(meta["frames"]))
     run_seed = _run_seed(meta) if seed is None else seed
+    res = data["results"].get(meta["object"])
+    if res is None or "random" not in res:
+        raise UserError(f"{file} has no evaluation of {checkpoint} on {meta['object']}, the object it was trained on, "
+                        f"beside the random policy (it has {sorted(data['results'])}): run "
+                        f"{_evaluate_command(checkpoint, run_seed)} first")
+    # the episodes' seed as the file records it (before 2026-12-25 it did not: a run's own
+    # evaluation, at the run's seed + EVAL_SEED_OFFSET, was the only kind exported)
+    env_seed = int(data.get("env_seed", run_seed + EVAL_SEED_OFFSET))
     return {"task": meta["task"], "object": meta["object"], "metric": METRIC_NAMES[meta["task"]],
             "episodes": res["trained"]["episodes"], "trained": res["trained"], "random": res["random"],
-            "frames": data["frames"], "seed": run_seed, "eval_seed": run_seed + EVAL_SEED_OFFSET,
+            "frames": data["frames"], "seed": run_seed, "eval_seed": env_seed,
             "algo": meta["algo"], "synergy": meta["synergy"]}
 
 
-def _evaluation_file(checkpoint, frames: int) -> dict:
+def _evaluation_file(checkpoint, frames: int) -> tuple[dict, Path]:
     # a policy's numbers must be its own: frames_N.pt exported with eval.json's (the last policy's)
     # numbers would ship a metric the file does not earn
     own, run_eval = eval_path(checkpoint), run_dir_of(checkpoint) / "eval.json"
@@ -86,9 +94,14 @@ def _evaluation_file(checkpoint, frames: int) -> dict:
         if file.is_file():
             data = json.loads(file.read_text())
             if int(data.get("frames", -1)) == frames:
-                return data
+                return data, file
     raise UserError(f"no evaluation of {checkpoint} ({frames} frames) in {own} or {run_eval}: run "
-                    f"python -m recipes.evaluate checkpoint={checkpoint} episodes=1000 first")
+                    f"{_evaluate_command(checkpoint, _run_seed(load_checkpoint(checkpoint)['meta']))} first")
+
+
+def _evaluate_command(checkpoint, run_seed: int) -> str:
+    """recipes.evaluate on the episodes of the run's own final evaluation (its seed + EVAL_SEED_OFFSET)."""
+    return f"python -m recipes.evaluate checkpoint={checkpoint} episodes=1000 seed={run_seed + EVAL_SEED_OFFSET}"
 
 
 def _run_seed(meta: dict) -> int:
@@ -103,7 +116,8 @@ def main(argv: list[str] | None = None) -> None:
 
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 3 or args[0] != "export":
-        raise SystemExit("usage: python -m torchhand.zoo export CHECKPOINT NAME   (the run's eval.json gives the metrics)")
+        raise SystemExit("usage: python -m torchhand.zoo export CHECKPOINT NAME   (the checkpoint's own evaluation gives the "
+                         "metrics: the run's eval.json for last.pt, eval_<name>.json beside it for another)")
     _, checkpoint, name = args
     print(export(checkpoint, name, evaluation=evaluation_of_run(checkpoint)))
 

@@ -16,7 +16,7 @@ from torchrl.envs import StepCounter
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from torchhand import keys
-from torchhand.atomic import write_json_atomic
+from torchhand.atomic import locked, write_json_atomic
 from torchhand.checkpoint_io import eval_path
 from torchhand.errors import UserError
 from torchhand.provenance import provenance
@@ -164,13 +164,14 @@ def write_eval(path: str | Path, object: str, entry: dict, **header) -> dict:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)  # outputs/zoo/<name>/ for a zoo policy, out=new/dir/eval.json
-    data = json.loads(path.read_text()) if path.is_file() else {}
-    data.update(header)
-    data.setdefault("provenance", provenance())
-    data.setdefault("results", {})[object] = entry
     if not all(math.isfinite(v) for v in _numbers(entry)):
         raise ValueError(f"evaluation produced non-finite numbers: {entry}")
-    write_json_atomic(path, data)
+    with locked(path):  # another process merging another object into the same file waits its turn
+        data = json.loads(path.read_text()) if path.is_file() else {}
+        data.update(header)
+        data.setdefault("provenance", provenance())
+        data.setdefault("results", {})[object] = entry
+        write_json_atomic(path, data)
     return data
 
 
@@ -262,8 +263,9 @@ def evaluate_checkpoint(
     random_env = load_policy(checkpoint, object=object, seed=seed, episodes=episodes)[0] if random else None
     results = trained_vs_random(env, policy, episodes, cfg.task.name, random_seed=seed, random_env=random_env) if random else {
         "trained": evaluate_policy(env, policy, episodes, cfg.task.name)}
+    # env_seed: the episodes' seed (a run's own final evaluation is recipes.evaluate's seed=<run seed> + EVAL_SEED_OFFSET)
     write_eval(path, object, results, task=cfg.task.name, checkpoint=str(checkpoint), frames=payload["meta"]["frames"],
-               trained_with=payload["meta"].get("provenance"))
+               env_seed=int(seed), trained_with=payload["meta"].get("provenance"))
     print(f"\n{cfg.task.name}: policy trained on {payload['meta']['object']} ({payload['meta']['frames']} frames), evaluated on {object}, {episodes} episodes\n")
     print(format_table(cfg.task.name, results))
     print(f"\nwritten {path}")

@@ -312,7 +312,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     if rs.video:
         _eval_video(rs, settings, agent.policy, env, run, logger, frames)
     write_eval(run.eval_json, settings.object, results, task=task, checkpoint=str(run.last), frames=frames,
-               provenance=started_with)
+               env_seed=rs.seed + EVAL_SEED_OFFSET, provenance=started_with)
     best_results = _evaluate_best(rs, settings, run, agent, env, started_with, results, frames, best) if rs.keep_best else None
     collect_time, update_time = timings.collect_s, timings.update_s
     final = {"frames": frames, **stats, "perf/train_s": elapsed, "perf/collect_total_s": collect_time,
@@ -526,7 +526,7 @@ def _evaluate_best(rs: RunSettings, settings: EnvSettings, run, agent, env, star
                                   rs.eval_episodes, settings.task)
     results = {"trained": trained, "random": last["random"]}
     write_eval(run.eval_best_json, settings.object, results, task=settings.task, checkpoint=str(run.best),
-               frames=frames, best=payload["meta"]["best"], provenance=started_with)
+               frames=frames, best=payload["meta"]["best"], env_seed=rs.seed + EVAL_SEED_OFFSET, provenance=started_with)
     return {**results, "frames": frames}
 
 

@@ -5,7 +5,7 @@ object: null           # default: the object the policy was trained on
 episodes: 100
 seed: 0
 torch_threads: ${oc.decode:${oc.env:TORCHHAND_TORCH_THREADS,null}}  # torch threads; null = every core (default: $TORCHHAND_TORCH_THREADS)
-out: null              # default: eval.json in the checkpoint's run directory (other objects kept)
+out: null              # default: the run directory's eval.json for its last.pt, eval_<name>.json for another checkpoint (other objects kept)
 overwrite: false       # replace an evaluation of the same object with another episode count there
 
 defaults:
