@@ -325,3 +325,36 @@ def test_frames_to_reach_a_level_on_hand_made_curves(tmp_path):
     # the report's trailing mean is of 10 batches: fast's seed 0 (means 0.1, 0.2, 0.3, 0.35) never gets there
     assert "## Sample efficiency" in report and "| fast | 0.4 | 0: > 4,000, 1: 1,000 | > 4,000 |" in report
     assert json.loads((tmp_path / "seeds.json").read_text())["efficiency"][0]["frames"] == [None, 1000.0]
+
+
+def test_a_stages_experiment_chains_its_stages_and_scales_their_stops(tmp_path):
+    """rotate_two_stage: per object a spin stage then a goal stage from its last.pt; stop_frames
+    scales with the budget like total_frames (1,597,440 of 2M at paper is 159,744 of 200k at short)."""
+    cfg = compose_exp("experiment=rotate_two_stage", "budget=short", "seeds=[0,1]", f"experiment_dir={tmp_path}")
+    jobs = plan_jobs(cfg, ["experiment=rotate_two_stage"])
+    assert [j.run for j in jobs if j.seed == 0] == [f"{axis}_{obj}.{stage}" for axis in ("z", "x")
+                                                    for obj in ("cube", "egg", "pen") for stage in ("spin", "goal")]
+    spin, goal = (j for j in jobs if j.seed == 1 and j.run.startswith("z_egg."))
+    assert (spin.frames, spin.stop_frames, spin.init_from) == (200000, 159744, None)
+    assert (goal.frames, goal.stop_frames) == (40000, None) and goal.init_from == spin.dir / "checkpoints" / "last.pt"
+    assert spin.dir == tmp_path / "rotate_two_stage" / "short" / "z_egg.spin" / "seed1"
+    assert not any(o.startswith("stop_frames=") for o in spin.overrides)  # the scaled value replaces the stage's
+    paper = plan_jobs(compose_exp("experiment=rotate_two_stage", "budget=paper", "seeds=1", f"experiment_dir={tmp_path}"))
+    assert {(j.frames, j.stop_frames) for j in paper if j.run.endswith(".spin")} == {(2000000, 1597440)}
+
+
+def test_a_stages_experiment_runs_end_to_end_at_smoke_budget(tmp_path):
+    """Through recipes.experiment: the spin stage stops early with its own evaluation, the goal
+    stage starts from that policy, and the report has a row per stage."""
+    # 4096-frame stages of 512-frame batches: the spin stage's stop (0.8 of its frames) falls
+    # between batches of its own (at the smoke budget's 2048 it rounds up to the end)
+    experiment(tmp_path, "experiment=rotate_two_stage", "plan.objects=[egg]", "only=[z]", "budgets.smoke.frames=4096",
+               "algo.frames_per_batch=512")
+    root = tmp_path / "rotate_two_stage" / "smoke"
+    spin = load_checkpoint(root / "z_egg.spin" / "seed0" / "checkpoints" / "last.pt")["meta"]
+    assert (spin["frames"], spin["total_frames"]) == (3584, 4096)  # stopped at 3277 of 4096, rounded to a batch
+    goal = load_checkpoint(root / "z_egg.goal" / "seed0" / "checkpoints" / "last.pt")["meta"]
+    assert f"init_from: {root / 'z_egg.spin' / 'seed0' / 'checkpoints' / 'last.pt'}" in goal["config"]
+    assert (root / "z_egg.goal" / "seed0" / "checkpoints" / "best.pt").is_file()
+    report = (root / "report.md").read_text()
+    assert "| z_egg.spin |" in report and "| z_egg.goal |" in report

@@ -7,14 +7,19 @@ An experiment config is a ``# @package _global_`` file of the training config wi
   ``plan.period_frames`` frames), each period starting from the previous period's policy
   (``init_from``);
 - ``kind: forward_model``: ``recipes.train_fm`` over ``plan.grid`` on the transitions that another
-  experiment's runs recorded (``plan.data_from``, ``plan.data_run``).
+  experiment's runs recorded (``plan.data_from``, ``plan.data_run``);
+- ``kind: stages``: every run (for every object of ``plan.objects``) trained through the stages of
+  ``plan.stages`` (a name -> training overrides, in order), each stage starting from the previous
+  stage's ``last.pt`` (``init_from``); a stage that stops early (``stop_frames``) hands on its
+  policy at that frame. Each stage is reported as a run of its own, ``<run>.<stage>``.
 
 After training, every trained model is evaluated on every object of ``plan.eval_objects`` (skipped
 where its ``eval.json`` already has that object), then ``report.md`` / ``report.csv`` and the plots
 are written. Every step is skipped when its output exists and resumed from its last checkpoint when
 it was interrupted, so running the same command again continues an experiment where it stopped.
 
-Layout: ``<experiment_dir>/<name>/<budget>/<run>/seed<k>/`` (curriculum: ``.../seed<k>/p<i>_<object>/``).
+Layout: ``<experiment_dir>/<name>/<budget>/<run>/seed<k>/`` (curriculum: ``.../seed<k>/p<i>_<object>/``;
+stages: ``<run>.<stage>/seed<k>/``).
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from torchhand.conf import CONF_DIR  # the package's configs (conf/ in a clone links there)
 
-KINDS = ("runs", "curriculum", "forward_model")
+KINDS = ("runs", "curriculum", "forward_model", "stages")
 #: command-line keys of recipes.experiment that must not reach the training runs
 EXPERIMENT_KEYS = ("budget", "seeds", "experiment_dir", "only")
 
@@ -51,6 +56,7 @@ class Job:
     init_from: Path | None = None
     label: str = ""
     extra: dict = field(default_factory=dict)
+    stop_frames: int | None = None  # a stage that stops early: its stop_frames, scaled with the budget
 
     @property
     def done(self) -> bool:
@@ -111,7 +117,9 @@ def plan_jobs(cfg: DictConfig, overrides: list[str] = ()) -> list[Job]:
             if only and run not in only:
                 continue
             common = [*base, *run_overrides, f"seed={seed}", f"eval_episodes={budget.eval_episodes}", "progress=false"]
-            if plan.kind == "runs":
+            if plan.kind == "stages":
+                jobs += _stage_jobs(cfg, root, run, seed, common)
+            elif plan.kind == "runs":
                 for obj in plan.get("objects", [cfg.object.name]):
                     # with plan.objects, every run is named after its object, whichever subset a
                     # command runs (plan.objects=[egg] now and all three later share directories)
@@ -132,6 +140,34 @@ def plan_jobs(cfg: DictConfig, overrides: list[str] = ()) -> list[Job]:
                     previous = job_dir / "checkpoints" / "last.pt"
     if plan.get("equal_frames"):
         _equalize_frames(jobs)
+    return jobs
+
+
+def _stage_jobs(cfg: DictConfig, root: Path, run: str, seed: int, common: list[str]) -> list[Job]:
+    """``kind: stages``: ``run``'s stages for every object, chained by ``init_from``. A stage's
+    ``stop_frames`` scales with the budget as its ``total_frames`` does (budget=short stops a 2M
+    stage meant to stop at 1.6M at 160k of 200k)."""
+    plan = cfg.plan
+    if not plan.get("stages"):
+        raise ValueError(f"{plan.name}: kind: stages needs plan.stages (a stage name -> overrides, in order)")
+    jobs = []
+    for obj in plan.get("objects", [cfg.object.name]):
+        base = f"{run}_{obj}" if plan.get("objects") else run
+        previous = None
+        for i, (stage, stage_overrides) in enumerate(plan.stages.items()):
+            name = f"{base}.{stage}"
+            overrides = [*common, *stage_overrides, f"object={obj}"]
+            composed = _checked(overrides, plan.name, name, seed)
+            full = int(composed.total_frames)
+            frames = _frames(cfg, full)
+            stop = composed.get("stop_frames")
+            if stop is not None:  # run_job passes the scaled value instead of the stage's own
+                stop = max(1, min(frames, int(round(int(stop) * frames / full))))
+                overrides = [o for o in overrides if o.split("=", 1)[0].lstrip("+") != "stop_frames"]
+            job_dir = root / name / f"seed{seed}"
+            jobs.append(Job(run=name, seed=seed, dir=job_dir, object=obj, period=i, init_from=previous, label=name,
+                            overrides=overrides, frames=frames, stop_frames=stop))
+            previous = job_dir / "checkpoints" / "last.pt"
     return jobs
 
 
@@ -205,11 +241,14 @@ def run_job(job: Job) -> None:
     if job.done:
         return
     overrides = [*job.overrides, f"total_frames={job.frames}", f"run_dir={job.dir}"]
+    if job.stop_frames is not None:
+        overrides.append(f"stop_frames={job.stop_frames}")
     if job.checkpoint.is_file():
         overrides.append("resume=true")
     elif job.init_from is not None:
         if not job.init_from.is_file():
-            raise FileNotFoundError(f"period {job.period} of {job.run} starts from {job.init_from}, which does not exist")
+            raise FileNotFoundError(f"{job.label or job.run} (seed {job.seed}) starts from {job.init_from}, which does "
+                                    f"not exist: the run before it in the chain has not finished")
         overrides.append(f"init_from={job.init_from}")
     with _hydra(CONF_DIR):
         cfg = compose("config", overrides=overrides)
