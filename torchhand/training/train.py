@@ -274,7 +274,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
                          + ("" if rs.init_widen else " (init_widen=true starts from a policy of fewer action inputs)"))
         load_policy_into(start, agent, env, with_optimizers=False)
 
-    # total spans the learning rate's annealing and the schedules; end is where this run stops
+    # total spans the learning rate's annealing; end is where this run stops
     # (stop_frames: rotate's spin stage is 1.6M frames of a 2M run, then its second stage starts there)
     total, end = rs.total_frames, rs.end
     logger = make_run_logger(log, run.dir, purge_step=frames or None)
