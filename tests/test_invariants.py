@@ -357,14 +357,14 @@ def test_zoo_export_keeps_the_runs_meta_and_the_other_entries(tmp_path):
     from torchhand.training import algo_config, env_settings, load_checkpoint, run_settings, save_checkpoint
     from torchhand.training.agents import make_agent
     from torchhand.training.envs import env_from_cfg, policy_keys
-    from torchhand.training.train import _payload
+    from torchhand.training.train import Run, _payload
 
     cfg = make_cfg("task=lift", "object=egg", "env.num_envs=2", "env.obs_norm=true")
     env = env_from_cfg(cfg, seed=0)
     env.rollout(4, break_when_any_done=False)  # statistics away from their start
     agent = make_agent(cfg, env, *policy_keys(cfg))
     typed = run_settings(cfg), env_settings(cfg), algo_config(cfg.algo)
-    source = save_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt", _payload(*typed, agent, env, frames=96))
+    source = save_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt", _payload(*typed, Run(tmp_path / "run"), agent, env, frames=96))
     saved = load_checkpoint(source)
     assert {"critic", "obs_norm"} <= set(saved["modules"]) and saved["optimizers"] and saved["rng"]
     out = tmp_path / "zoo"

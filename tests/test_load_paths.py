@@ -72,11 +72,12 @@ def test_load_policy_unbatched_and_batched(built_envs):
 
 
 def test_evaluate_checkpoint(built_envs, tmp_path):
-    """``evaluate_checkpoint`` (``recipes.evaluate``): its trained and random episodes leave the
-    statistics as shipped."""
+    """``evaluate_checkpoint`` (``recipes.evaluate``): its trained and random episodes (the random
+    policy on an env of its own) leave the statistics as shipped."""
     evaluate_module.evaluate_checkpoint(ZOO, episodes=2, out=tmp_path / "eval.json")
-    assert len(built_envs) == 1
-    assert_statistics(built_envs[0], shipped_statistics(), "evaluate_checkpoint")
+    assert len(built_envs) == 2
+    for env in built_envs:
+        assert_statistics(env, shipped_statistics(), "evaluate_checkpoint")
 
 
 def test_zoo_load_and_torchhand_load_policy(built_envs):
@@ -172,7 +173,7 @@ def test_checkpoint_continues_a_run_with_its_statistics(tmp_path, monkeypatch):
     from torchhand.training import algo_config, env_settings, run_settings, save_checkpoint
     from torchhand.training.agents import make_agent
     from torchhand.training.envs import policy_keys
-    from torchhand.training.train import _payload, train
+    from torchhand.training.train import Run, _payload, train
 
     cfg = make_cfg("task=lift", "object=egg", "env.num_envs=2", "env.obs_norm=true", "debug=smoke", "logger=none",
                    "progress=false")
@@ -180,7 +181,7 @@ def test_checkpoint_continues_a_run_with_its_statistics(tmp_path, monkeypatch):
     env.rollout(6, break_when_any_done=False)
     agent = make_agent(cfg, env, *policy_keys(cfg))
     typed = run_settings(cfg), env_settings(cfg), algo_config(cfg.algo)
-    path = save_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt", _payload(*typed, agent, env, frames=12))
+    path = save_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt", _payload(*typed, Run(tmp_path / "run"), agent, env, frames=12))
     cfg.run_dir, cfg.checkpoint = str(tmp_path / "run"), str(path)
     seen = {}
     _stop_after_loading(monkeypatch, seen)
