@@ -229,6 +229,7 @@ def test_a_zoo_export_records_the_seed_its_episodes_were_played_on(best_run, tmp
     evaluate_checkpoint(frames, episodes=2, seed=7)
     assert zoo.evaluation_of_run(frames)["eval_seed"] == 7
     other = run_dir / "checkpoints" / "frames_000001024.pt"
+    (run_dir / "eval_frames_000001024.json").unlink(missing_ok=True)  # (another test may have evaluated it on egg)
     evaluate_checkpoint(other, episodes=2, object="pen")
     with pytest.raises(UserError, match=r"has no evaluation of .*frames_000001024\.pt on egg, the object it was trained on"):
         zoo.evaluation_of_run(other)
