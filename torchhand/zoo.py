@@ -70,8 +70,8 @@ def evaluation_of_run(checkpoint: str | Path, *, seed: int | None = None) -> dic
     ``recipes.evaluate checkpoint=...`` writes; ``eval.json`` where it records this checkpoint's frames)."""
     payload = load_checkpoint(checkpoint)
     meta = payload["meta"]
-    data, file = _evaluation_file(checkpoint, int(meta["frames"]))
     run_seed = _run_seed(meta) if seed is None else seed
+    data, file = _evaluation_file(checkpoint, int(meta["frames"]), run_seed)
     res = data["results"].get(meta["object"])
     if res is None or "random" not in res:
         raise UserError(f"{file} has no evaluation of {checkpoint} on {meta['object']}, the object it was trained on, "
@@ -86,7 +86,7 @@ def evaluation_of_run(checkpoint: str | Path, *, seed: int | None = None) -> dic
             "algo": meta["algo"], "synergy": meta["synergy"]}
 
 
-def _evaluation_file(checkpoint, frames: int) -> tuple[dict, Path]:
+def _evaluation_file(checkpoint, frames: int, run_seed: int) -> tuple[dict, Path]:
     # a policy's numbers must be its own: frames_N.pt exported with eval.json's (the last policy's)
     # numbers would ship a metric the file does not earn
     own, run_eval = eval_path(checkpoint), run_dir_of(checkpoint) / "eval.json"
@@ -96,7 +96,7 @@ def _evaluation_file(checkpoint, frames: int) -> tuple[dict, Path]:
             if int(data.get("frames", -1)) == frames:
                 return data, file
     raise UserError(f"no evaluation of {checkpoint} ({frames} frames) in {own} or {run_eval}: run "
-                    f"{_evaluate_command(checkpoint, _run_seed(load_checkpoint(checkpoint)['meta']))} first")
+                    f"{_evaluate_command(checkpoint, run_seed)} first")
 
 
 def _evaluate_command(checkpoint, run_seed: int) -> str:

@@ -300,7 +300,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
             logger.close()
             raise
         try:
-            frames = run_loop(collector, agent, hooks, frames=frames, total=total, end=rs.stop_frames, stats=stats,
+            frames = run_loop(collector, agent, hooks, frames=frames, total=total, end=end, stats=stats,
                               stop_requested=lambda: stop.requested,
                               on_phase=lambda phase: _torch_threads(rs, settings, collecting=phase == "collect"))
         finally:
@@ -353,7 +353,7 @@ def _schedule(rs: RunSettings, env, frames: int) -> TaskSchedule | None:
 
 def _hooks(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent, env, logger, stop, timings, *,
            frames: int, total: int, last_good, on_eval, schedule: TaskSchedule | None = None,
-           best: BestCheckpoint | None = None, end: int | None = None) -> list:
+           end: int, best: BestCheckpoint | None = None) -> list:
     """The run's hooks, in the loop's order (torchhand.training.hooks says why this order)."""
     task = settings.task
     checkpoints = PeriodicCheckpoint(functools.partial(_checkpoint, rs, settings, algo, run, agent, env),
@@ -373,7 +373,7 @@ def _hooks(rs: RunSettings, settings: EnvSettings, algo: AlgoConfig, run, agent,
         ScalarLogger(logger, rs.log_every),
         checkpoints,
         DivergenceGuard(agent.guard, rs.max_skipped_updates, checkpoints),
-        ProgressBar(total=total if end is None else end, initial=frames, desc=f"{task}/{settings.object} {algo.name}",
+        ProgressBar(total=end, initial=frames, desc=f"{task}/{settings.object} {algo.name}",
                     metric_key=TASKS[task].metric_key, enabled=rs.progress),
         StopOnSignal(stop, checkpoints, lambda text: report(f"{text} Resume with:\n  {resume_command(rs, run)}", stderr=True)),
     ]
