@@ -1,19 +1,14 @@
 """Record transitions: ``python -m recipes.collect out=data/explore objects=[cube,egg,pen] frames=100000``.
 
-Thin on purpose: ``torchhand.training.collect.collect_from_cfg`` does the work (see conf/collection/collect.yaml).
+Thin on purpose: ``torchhand.cli.run_collect`` (the body of the installed ``torchhand-collect``
+too) does the work (conf/collection/collect.yaml). The same command again completes a dataset that
+a kill or Ctrl-C cut short.
 """
 
-import hydra
-from omegaconf import DictConfig
-
+from torchhand.cli import hydra_entry, run_collect
 from torchhand.conf import CONF_DIR
-from torchhand.training.collect import collect_from_cfg
 
-
-@hydra.main(version_base="1.3", config_path=str(CONF_DIR / "collection"), config_name="collect")
-def main(cfg: DictConfig) -> None:
-    collect_from_cfg(cfg)
-
+main = hydra_entry(run_collect, str(CONF_DIR / "collection"), "collect", "collect")
 
 if __name__ == "__main__":
     main()

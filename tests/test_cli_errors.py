@@ -51,6 +51,16 @@ def random_bytes(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope="module")
+def boolean_touch_dataset(tmp_path_factory):
+    """An (empty) dataset recorded with touch=boolean: a collect with continuous touch must refuse it."""
+    from torchhand.data import TransitionWriter
+
+    path = tmp_path_factory.mktemp("bad") / "boolean"
+    TransitionWriter(path, [("touch", 92)], tasks=["explore"], info={"policy": "random", "touch": "boolean", "synergy": "adhoc"})
+    return path
+
+
 #: (command, its overrides, the key the message must name, a phrase of the message)
 BAD_INPUT = [
     ("train", ["checkpoint=does/not/exist.pt"], "checkpoint=does/not/exist.pt", "no checkpoint at"),
@@ -76,16 +86,29 @@ BAD_INPUT = [
     ("tune", [], "tune=<name>", "no study selected"),
     ("tune", ["tune=lfit_cube"], "tune=lfit_cube", "no such tune (did you mean lift_cube?)"),
     ("tune", ["tune=smoke", "seed=abc"], "seed='abc'", "an integer >= 0"),
+    ("collect", ["objects=[cube,glass]"], "objects=['cube', 'glass']", "unknown object 'glass'"),
+    ("collect", ["frames=0"], "frames=0", "an integer >= 1"),
+    ("collect", ["task=lfit"], "task='lfit'", "one of explore, lift, rotate, stabilize"),
+    ("collect", ["synergy=adhok"], "synergy='adhok'", "one of adhoc"),
+    ("collect", ["policy=does/not/exist.pt"], "policy=does/not/exist.pt", "no checkpoint at"),
+    ("collect", ["policy=zoo:nope"], "policy=zoo:nope", "no zoo policy 'nope'"),
+    ("collect", ["out={boolean}"], "out=", "touch=boolean (this command: continuous)"),
+    ("train_fm", ["dataset=does/not/exist"], "dataset=does/not/exist", "no transition dataset at"),
+    ("train_fm", ["dataset={boolean}", "latent_dim=0"], "latent_dim=0", "an integer >= 1"),
+    ("train_fm", ["dataset={boolean}", "test_fraction=1.5"], "test_fraction=1.5", "a number > 0 and <= 1"),
+    ("train_fm", ["dataset={boolean}"], "dataset=", "holds no complete chunk yet"),
 ]
 
 
 @pytest.mark.parametrize("command, args, key, phrase", BAD_INPUT,
                          ids=[f"{c}-{' '.join(a)}" for c, a, _, _ in BAD_INPUT])
-def test_bad_input_is_one_message_naming_the_key_and_exit_2(command, args, key, phrase, random_bytes, tmp_path):
-    args = [a.format(random=random_bytes) for a in args]
+def test_bad_input_is_one_message_naming_the_key_and_exit_2(command, args, key, phrase, random_bytes, boolean_touch_dataset,
+                                                           tmp_path):
+    args = [a.format(random=random_bytes, boolean=boolean_touch_dataset) for a in args]
     # where a job would start, Hydra's record goes to the test's directory, not the clone's outputs/
     where = {"train": [f"hydra.run.dir={tmp_path}"], "experiment": [f"hydra.run.dir={tmp_path}", f"experiment_dir={tmp_path}"],
-             "tune": [f"hydra.run.dir={tmp_path}", f"tune_dir={tmp_path}"]}.get(command, [])
+             "tune": [f"hydra.run.dir={tmp_path}", f"tune_dir={tmp_path}"], "train_fm": [f"hydra.run.dir={tmp_path}"],
+             "collect": [] if any(a.startswith("out=") for a in args) else [f"out={tmp_path / 'data'}"]}.get(command, [])
     out = _run(command, *args, *where)
     assert out.returncode == 2, (out.returncode, out.stderr[-3000:])
     assert "Traceback" not in out.stderr, out.stderr[-3000:]
@@ -93,18 +116,20 @@ def test_bad_input_is_one_message_naming_the_key_and_exit_2(command, args, key, 
     assert out.stderr.startswith(f"{command}: "), out.stderr[:600]
 
 
-@pytest.mark.parametrize("command", ["train", "torchhand-train", "torchhand-evaluate"])
+@pytest.mark.parametrize("command", ["train", "torchhand-train", "torchhand-evaluate", "collect", "torchhand-collect",
+                                     "train_fm", "torchhand-train-fm"])
 def test_the_console_scripts_share_the_error_path(command, tmp_path):
-    bad = ["task=lfit"] if command.endswith("train") else ["checkpoint=zoo:nope"]
+    bad = {"train": ["task=lfit"], "evaluate": ["checkpoint=zoo:nope"], "collect": ["frames=0", f"out={tmp_path}"],
+           "train_fm": [f"dataset={tmp_path / 'none'}"]}[command.removeprefix("torchhand-").replace("-", "_")]
     out = _process(command, *bad, f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr[-3000:]
-    assert out.stderr.startswith(f"{command.removeprefix('torchhand-')}: "), out.stderr[:300]
+    assert out.stderr.startswith(f"{command.removeprefix('torchhand-').replace('-', '_')}: "), out.stderr[:300]
 
 
 #: every entry point, with an override of its own config before Hydra's flag
 ENTRY_POINTS = [("train", "seed=3"), ("evaluate", "episodes=3"), ("render", "episodes=1"),
-                ("experiment", "seed=1"), ("tune", "seed=1"), ("torchhand-train", "seed=3"),
-                ("torchhand-render", "episodes=1")]
+                ("experiment", "seed=1"), ("tune", "seed=1"), ("collect", "synergy=full20"), ("train_fm", "latent_dim=3"),
+                ("torchhand-train", "seed=3"), ("torchhand-render", "episodes=1")]
 
 
 @pytest.mark.parametrize("flag", [["--cfg", "job"], ["--help"], ["--info"]], ids=["cfg-job", "help", "info"])

@@ -23,7 +23,7 @@ from torchhand.training.collect import collect_from_cfg
 from torchhand.training.forward_model import evaluate_forward_model, split_indices, train_forward_model
 from torchhand.transforms import DEFAULT_FM, AppliedAction, ForwardModelEncoding
 
-from conftest import ALL_OBJECTS, ALL_TASKS, train_here
+from conftest import ALL_OBJECTS, ALL_TASKS, run_here, train_here
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -195,26 +195,59 @@ def test_writer_refuses_another_layout_and_appends_to_its_own(tmp_path):
         TransitionWriter(tmp_path, [("touch", 4)], tasks=["explore"])
 
 
-def test_collect_killed_mid_way_keeps_every_completed_chunk(tmp_path):
-    out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "recipes.collect", f"out={out}", "objects=[cube]", "frames=1000000",
-           "num_envs=8", "frames_per_batch=256", "chunk_size=256", "progress=false"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+#: a small recording in chunks of 256 rows, two objects: a kill lands in the first object's
+COLLECT = ["objects=[cube,egg]", "frames=3000", "num_envs=8", "frames_per_batch=256", "chunk_size=256", "progress=false"]
+
+
+def _collect_until(out, chunks):
+    """``python -m recipes.collect`` into ``out`` as a process, once it has written ``chunks`` chunks."""
+    proc = subprocess.Popen([sys.executable, "-m", "recipes.collect", f"out={out}", *COLLECT], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
-    while len(chunk_dirs(out)) < 3 and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.2)
+    while len(chunk_dirs(out)) < chunks and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
     assert proc.poll() is None, proc.stderr.read()[-2000:]
+    return proc
+
+
+def _assert_complete(out):
+    """Every object holds exactly ``frames`` transitions, and no row twice (a rerun that replayed
+    the first run's seed would record its episodes again, row for row)."""
+    rows, meta = load_transitions(out)
+    assert meta["transitions_per_task"] == {"explore": {"cube": 3000, "egg": 3000}}
+    assert rows.shape[0] == 6000 and torch.isfinite(rows[keys.STATE]).all()
+    assert torch.unique(rows[keys.STATE], dim=0).shape[0] == 6000
+    return rows
+
+
+def test_collect_killed_mid_way_keeps_every_completed_chunk_and_the_same_command_completes_it(tmp_path):
+    out = tmp_path / "killed"
+    proc = _collect_until(out, 3)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     rows, meta = load_transitions(out)
     n = len(chunk_dirs(out))
     assert n >= 3 and rows.shape[0] == 256 * n  # every complete chunk, whole
     assert torch.isfinite(rows[keys.STATE]).all()
-    # the killed dataset continues where it stopped
-    layout = [tuple(x) for x in meta["layout"]]
-    with TransitionWriter(out, layout, tasks=["explore"], chunk_size=256) as w:
-        w.add(rows[:10])
-    assert load_transitions(out)[0].shape[0] == 256 * n + 10
+    done = run_here("collect", f"out={out}", *COLLECT)
+    assert f"holds {256 * n} of 3000 explore transitions; recording the other {3000 - 256 * n}" in done.stdout
+    _assert_complete(out)
+
+
+def test_collect_stopped_by_sigterm_keeps_its_rows_and_a_complete_one_is_left_alone(tmp_path):
+    out = tmp_path / "stopped"
+    proc = _collect_until(out, 2)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and "Traceback" not in stderr, stderr[-2000:]
+    assert "SIGTERM: stopped" in stdout and "The same command completes it" in stdout
+    kept = load_transitions(out)[0].shape[0]
+    assert 512 <= kept < 6000
+    run_here("collect", f"out={out}", *COLLECT)
+    rows = _assert_complete(out)
+    again = run_here("collect", f"out={out}", *COLLECT)  # complete: nothing recorded, nothing changed
+    assert "cube: " in again.stdout and "already holds 3000 explore transitions (frames=3000); skipped" in again.stdout
+    assert torch.equal(load_transitions(out)[0][keys.STATE], rows[keys.STATE])
 
 
 def test_split_sizes_follow_the_thesis():

@@ -12,7 +12,8 @@ import pytest
 
 from conftest import ROOT
 
-COMMANDS = ["torchhand-train", "torchhand-evaluate", "torchhand-render", "torchhand-experiment", "torchhand-tune"]
+COMMANDS = ["torchhand-train", "torchhand-evaluate", "torchhand-render", "torchhand-experiment", "torchhand-tune",
+            "torchhand-collect", "torchhand-train-fm"]
 
 
 @pytest.fixture(scope="module")
@@ -78,5 +79,6 @@ def test_every_installed_command_finds_its_configs(installed, command, tmp_path)
     env_dir, _ = installed
     out = subprocess.run([str(env_dir / "bin" / command), "--cfg", "job"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
-    key = {"torchhand-evaluate": "episodes:", "torchhand-render": "episodes:"}.get(command, "total_frames:")
+    key = {"torchhand-evaluate": "episodes:", "torchhand-render": "episodes:", "torchhand-collect": "chunk_size:",
+           "torchhand-train-fm": "latent_dim:"}.get(command, "total_frames:")
     assert key in out.stdout

@@ -9,6 +9,8 @@ console scripts wrap them with ``hydra.main`` on the configs shipped in the pack
     torchhand-render checkpoint=PATH episodes=3
     torchhand-experiment experiment=exp2_cube budget=short
     torchhand-tune tune=lift_cube
+    torchhand-collect out=data/explore objects=[cube,egg,pen] frames=100000
+    torchhand-train-fm dataset=data/explore latent_dim=40
 
 with the same overrides as ``python -m recipes.train`` etc., which in a clone wrap the same
 functions on ``conf/`` (a link to ``torchhand/conf``). A user's mistake ends in one message and
@@ -23,7 +25,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from torchhand.conf import register_task_configs, stored_options
+from torchhand.conf import CONF_DIR, register_task_configs, set_aside, stored_options
 from torchhand.errors import UserError
 
 #: where the console scripts find the configs (Hydra's package search path)
@@ -68,6 +70,26 @@ def _set_torch_threads(cfg: DictConfig) -> None:
         import torch
 
         torch.set_num_threads(int(cfg.torch_threads))
+
+
+def run_collect(cfg: DictConfig) -> dict:
+    """Record transitions for a forward model (``torchhand-collect out=data/explore frames=100000``);
+    the same command again completes a dataset a kill cut short."""
+    from torchhand.training.collect import collect_from_cfg
+
+    return collect_from_cfg(cfg)
+
+
+def run_train_fm(cfg: DictConfig) -> float:
+    """Train a forward model (``torchhand-train-fm dataset=PATH latent_dim=40``); return its
+    validation loss, for Hydra sweepers."""
+    from torchhand.errors import named
+    from torchhand.training.forward_model import train_forward_model
+    from torchhand.training.schema import TRAIN_FM_RULES, validate
+
+    validate(cfg, TRAIN_FM_RULES)
+    with named("dataset", cfg.dataset):
+        return train_forward_model(cfg)["val_loss"]
 
 
 def run_experiment_job(cfg: DictConfig) -> None:
@@ -215,7 +237,10 @@ def hydra_entry(job, config_path: str, config_name: str, job_name: str):
         except UserError as err:
             print(f"{job_name}: {err}", file=sys.stderr)
             sys.exit(2)
-        return app()
+        if config_path in (PKG_CONF, str(CONF_DIR)):
+            return app()
+        with set_aside():  # another root (collect, evaluate, ...): the training config's stored groups are not its groups
+            return app()
 
     main.__doc__ = job.__doc__
     return main
@@ -229,6 +254,8 @@ COMMANDS = {
     "render": (run_render, f"{PKG_CONF}.render", "render"),
     "experiment": (run_experiment_job, PKG_CONF, "config"),
     "tune": (run_tune, PKG_CONF, "config"),
+    "collect": (run_collect, f"{PKG_CONF}.collection", "collect"),
+    "train_fm": (run_train_fm, f"{PKG_CONF}.train_fm", "train_fm"),
 }
 
 
@@ -247,6 +274,9 @@ evaluate = _console("evaluate")
 render = _console("render")
 experiment = _console("experiment")
 tune = _console("tune")
+collect = _console("collect")
+train_fm = _console("train_fm")
 
-__all__ = ["COMMANDS", "PKG_CONF", "check_config_groups", "evaluate", "experiment", "hydra_entry", "render", "run_evaluate",
-           "run_experiment_job", "run_render", "run_train", "run_tune", "train", "tune", "user_errors"]
+__all__ = ["COMMANDS", "PKG_CONF", "check_config_groups", "collect", "evaluate", "experiment", "hydra_entry", "render",
+           "run_collect", "run_evaluate", "run_experiment_job", "run_render", "run_train", "run_train_fm", "run_tune", "train",
+           "train_fm", "tune", "user_errors"]

@@ -20,6 +20,10 @@ class CheckpointNotFound(UserError, FileNotFoundError):
     """No file at a checkpoint path (or no ``last.pt`` to resume)."""
 
 
+class DatasetNotFound(UserError, FileNotFoundError):
+    """No transition dataset (no directory, or no ``meta.json`` in it) at a dataset path."""
+
+
 class NotACheckpoint(UserError):
     """A file that is not a torchhand checkpoint: not a torch file, truncated, or another layout."""
 
@@ -55,4 +59,4 @@ def named(key: str, value):
         raise with_key(key, value, err) from None
 
 
-__all__ = ["CheckpointNotFound", "NotACheckpoint", "UserError", "named", "with_key"]
+__all__ = ["CheckpointNotFound", "DatasetNotFound", "NotACheckpoint", "UserError", "named", "with_key"]

@@ -9,6 +9,7 @@ Examples:
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 from pathlib import Path
 
@@ -140,7 +141,48 @@ def register_task_configs() -> list[str]:
         if recipe and recipe["task"] and not (CONF_DIR / "task_recipe" / f"{name}.yaml").is_file():
             store.store(group="task_recipe", name=name, node=recipe["task"], package="task")
             added.append(f"task_recipe/{name}")
+    _STORED.update(added)  # what set_aside() hides
     return added
+
+
+#: the groups :func:`register_task_configs` stores entries in
+STORED_GROUPS = ("task_defaults", "task", *THESIS_RECIPE, "task_recipe")
+_STORED: set[str] = set()
+
+
+@contextlib.contextmanager
+def set_aside():
+    """Hide what :func:`register_task_configs` stored while a command on another config root composes.
+
+    Hydra's ConfigStore is one per process and every config root sees it: a group stored for the
+    training config (``synergy``, ``algo``, ``env``, ``task``) would turn another command's plain
+    key of that name into a group choice (``recipes.collect synergy=full20``: "Could not override
+    'synergy'. No match in the defaults list"). The entries come back afterwards.
+
+    Examples:
+        >>> from hydra.core.config_store import ConfigStore
+        >>> with set_aside():
+        ...     "synergy" in ConfigStore.instance().repo
+        False
+        >>> "recipe_lift.yaml" in ConfigStore.instance().repo["synergy"]
+        True
+    """
+    from hydra.core.config_store import ConfigStore
+
+    repo, hidden = ConfigStore.instance().repo, {}
+    for entry in _STORED:
+        group, name = entry.split("/")
+        node = repo.get(group, {}).pop(f"{name}.yaml", None)
+        if node is not None:
+            hidden[(group, name)] = node
+    emptied = {g: repo.pop(g) for g in STORED_GROUPS if g in repo and repo[g] == {}}
+    try:
+        yield
+    finally:
+        for group in emptied:
+            repo.setdefault(group, {})
+        for (group, name), node in hidden.items():
+            repo.setdefault(group, {})[f"{name}.yaml"] = node
 
 
 def stored_options(group: str) -> list[str]:
@@ -155,4 +197,4 @@ def stored_options(group: str) -> list[str]:
 
 register_task_configs()  # the tasks torchhand ships; a task registered later: call it again
 
-__all__ = ["CONF_DIR", "THESIS_RECIPE", "register_task_configs", "stored_options", "task_config"]
+__all__ = ["CONF_DIR", "STORED_GROUPS", "THESIS_RECIPE", "register_task_configs", "set_aside", "stored_options", "task_config"]

@@ -6,6 +6,8 @@ builds the env and loads the policy; training records its own experience with ``
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from torchrl.collectors import Collector
 from tqdm import tqdm
 
@@ -15,9 +17,10 @@ from torchhand.transforms import state_layout_of
 
 
 def collect(env, policy, writer: TransitionWriter, *, frames: int, object: str, task: str,
-            frames_per_batch: int = 4096, progress: bool = False) -> int:
+            frames_per_batch: int = 4096, progress: bool = False, should_stop: Callable[[], bool] | None = None) -> int:
     """Step ``env`` under ``policy`` (``None``: uniformly random actions) for ``frames`` steps and
-    append every transition to ``writer``; returns the number written.
+    append every transition to ``writer``; returns the number written. ``should_stop``: asked after
+    each batch; true ends the recording there (a Ctrl-C: the batches so far are kept).
 
     Examples:
         >>> import tempfile
@@ -46,5 +49,7 @@ def collect(env, policy, writer: TransitionWriter, *, frames: int, object: str, 
             writer.add(rows)
             written += rows.shape[0]
             bar.update(rows.shape[0])
+            if should_stop is not None and should_stop():
+                break
     collector.shutdown()
     return written

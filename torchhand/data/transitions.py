@@ -3,7 +3,8 @@
 A dataset is a directory::
 
     DATASET/
-      meta.json            layout of s_t, objects, tasks, frame counts, the chunks (written atomically)
+      meta.json            layout of s_t, objects, tasks, frame counts (per object, per task and object),
+                           the chunks (written atomically)
       chunk_000000/        one memory-mapped TensorDict (tensordict's own format: *.memmap + meta.json)
       chunk_000001/
       ...
@@ -34,6 +35,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchhand import keys
 from torchhand.atomic import write_json_atomic
 from torchhand.envs.constants import OBJECTS as _OBJECTS
+from torchhand.errors import DatasetNotFound, UserError
 
 #: ``object_id`` indexes this list (the objects in registry order)
 OBJECTS: list[str] = list(_OBJECTS)
@@ -146,7 +148,7 @@ class TransitionWriter:
         if meta_path.is_file():
             meta = read_meta(self.path)
             if meta["layout"] != self.layout:
-                raise ValueError(
+                raise UserError(
                     f"{self.path} holds transitions with state layout {meta['layout']}, not {self.layout}; "
                     f"write to a new directory"
                 )
@@ -166,7 +168,8 @@ class TransitionWriter:
             }
         # The chunk directories are the truth (a killed writer may have renamed one in without
         # updating meta.json): count them all once here, then each new one as it is written.
-        self.meta.update(chunks=[], num_chunks=0, num_transitions=0, transitions_per_object={}, bytes_on_disk=0)
+        self.meta.update(chunks=[], num_chunks=0, num_transitions=0, transitions_per_object={}, transitions_per_task={},
+                         bytes_on_disk=0)
         for chunk in chunk_dirs(self.path):
             self._count(chunk)
         self._write_meta()
@@ -223,8 +226,10 @@ class TransitionWriter:
 
     def _count(self, chunk: Path) -> None:
         """Add one complete chunk's rows, objects and bytes to the metadata."""
-        ids = TensorDict.load_memmap(chunk)[keys.OBJECT_ID]
+        part = TensorDict.load_memmap(chunk)
+        ids, tasks = part[keys.OBJECT_ID], part[keys.TASK_ID]
         meta, counts = self.meta, self.meta["transitions_per_object"]
+        per_task = meta.setdefault("transitions_per_task", {})
         meta["chunks"].append([chunk.name, int(ids.shape[0])])
         meta["num_chunks"] += 1
         meta["num_transitions"] += int(ids.shape[0])
@@ -232,6 +237,10 @@ class TransitionWriter:
             n = int((ids == i).sum())
             if n:
                 counts[name] = counts.get(name, 0) + n
+                for t, task in enumerate(meta["tasks"]):
+                    m = int(((ids == i) & (tasks == t)).sum())
+                    if m:
+                        per_task.setdefault(task, {})[name] = per_task.get(task, {}).get(name, 0) + m
         meta["bytes_on_disk"] += _chunk_bytes(chunk)
 
     def _write_meta(self) -> None:
@@ -252,18 +261,18 @@ def read_meta(path: str | Path) -> dict:
     path = Path(path)
     meta_path = path / "meta.json"
     if not path.is_dir():
-        raise FileNotFoundError(
+        raise DatasetNotFound(
             f"no transition dataset at {path}: record one with `python -m recipes.collect out={path}` "
             f"(or train with collect=true) and pass its directory"
         )
     if not meta_path.is_file():
-        raise FileNotFoundError(f"{path} is not a transition dataset (no meta.json); pass a directory written by recipes.collect")
+        raise DatasetNotFound(f"{path} is not a transition dataset (no meta.json); pass a directory written by recipes.collect")
     try:
         meta = json.loads(meta_path.read_text())
     except json.JSONDecodeError as err:
-        raise ValueError(f"{meta_path} is corrupted ({err}); its chunks may still be readable, re-run recipes.collect to rewrite it") from None
+        raise UserError(f"{meta_path} is corrupted ({err}); its chunks may still be readable, re-run recipes.collect to rewrite it") from None
     if meta.get("format") != FORMAT:
-        raise ValueError(f"{path} is not a torchhand transition dataset (format {meta.get('format')!r})")
+        raise UserError(f"{path} is not a torchhand transition dataset (format {meta.get('format')!r})")
     return meta
 
 
@@ -277,16 +286,16 @@ def load_transitions(
     """
     paths = [paths] if isinstance(paths, (str, Path)) else list(paths)
     if not paths:
-        raise ValueError("no dataset given: pass dataset=PATH (or a list of paths)")
+        raise UserError("no dataset given: pass dataset=PATH (or a list of paths)")
     metas, parts = [], []
     for p in paths:
         meta = read_meta(p)
         if metas and meta["layout"] != metas[0]["layout"]:
-            raise ValueError(f"{p} has state layout {meta['layout']}, {paths[0]} has {metas[0]['layout']}; combine datasets of one layout")
+            raise UserError(f"{p} has state layout {meta['layout']}, {paths[0]} has {metas[0]['layout']}; combine datasets of one layout")
         metas.append(meta)
         chunks = chunk_dirs(p)
         if not chunks:
-            raise ValueError(f"{p} holds no complete chunk yet; collect more transitions (chunks hold {meta.get('chunks')})")
+            raise UserError(f"{p} holds no complete chunk yet; collect more transitions (chunks hold {meta.get('chunks')})")
         lut = None
         if len(metas) > 1:  # task ids index each dataset's own task list: map them to the first's
             merged = metas[0]["tasks"]

@@ -26,6 +26,7 @@ from tqdm import tqdm
 from torchhand import keys
 from torchhand.atomic import write_json_atomic, write_text_atomic
 from torchhand.data import load_transitions
+from torchhand.errors import UserError
 from torchhand.models.forward_model import load_forward_model, make_forward_model, save_forward_model, set_normalization
 from torchhand.objectives import ForwardModelLoss, forward_model_metrics
 from torchhand.training.logging import RunLogger
@@ -47,12 +48,12 @@ def split_indices(n: int, *, test_fraction: float, val_fraction: float, seed: in
     """
     for name, f in (("test_fraction", test_fraction), ("val_fraction", val_fraction)):
         if not 0 < f < 1:
-            raise ValueError(f"{name}={f} must be in (0, 1) (thesis: test 0.2, validation 0.3 of the rest)")
+            raise UserError(f"{name}={f} must be in (0, 1) (thesis: test 0.2, validation 0.3 of the rest)")
     perm = torch.randperm(n, generator=torch.Generator().manual_seed(int(seed)))
     n_test = int(round(test_fraction * n))
     n_val = int(round(val_fraction * (n - n_test)))
     if n - n_test - n_val < 1 or n_val < 1 or n_test < 1:
-        raise ValueError(f"{n} transitions are too few to split into test, validation and training sets")
+        raise UserError(f"{n} transitions are too few to split into test, validation and training sets")
     return {"test": perm[:n_test], "val": perm[n_test : n_test + n_val], "train": perm[n_test + n_val :]}
 
 
@@ -96,7 +97,7 @@ def predict(forward_model, data: TensorDict) -> TensorDict:
 def train_forward_model(cfg: DictConfig) -> dict:
     """Train a forward model on ``cfg.dataset``; returns the ``metrics.json`` content."""
     if cfg.batch_size < 1:
-        raise ValueError(f"batch_size={cfg.batch_size} must be >= 1 (thesis: 128 or 256)")
+        raise UserError(f"batch_size={cfg.batch_size} must be >= 1 (thesis: 128 or 256)")
     out_dir = Path(cfg.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -224,7 +225,7 @@ def evaluate_forward_model(checkpoint: str | Path, dataset: str | Path | list, *
     fm, meta = load_forward_model(checkpoint)
     rows, data_meta = load_transitions([dataset] if isinstance(dataset, (str, Path)) else list(dataset))
     if [list(x) for x in data_meta["layout"]] != [list(x) for x in meta["layout"]]:
-        raise ValueError(f"{dataset} has state layout {data_meta['layout']}, the model was trained on {meta['layout']}")
+        raise UserError(f"{dataset} has state layout {data_meta['layout']}, the model was trained on {meta['layout']}")
     if split == "test":
         cfg = OmegaConf.create(meta["config"])
         rows = subset(rows, cfg.get("max_transitions"), cfg.seed)
@@ -235,7 +236,7 @@ def evaluate_forward_model(checkpoint: str | Path, dataset: str | Path | list, *
             )
         rows = rows[split_indices(rows.shape[0], test_fraction=cfg.test_fraction, val_fraction=cfg.val_fraction, seed=cfg.seed)["test"]]
     elif split != "all":
-        raise ValueError(f"split={split!r}: choose 'test' or 'all'")
+        raise UserError(f"split={split!r}: choose 'test' or 'all'")
     fm.eval()
     preds = predict(fm, rows)
     return forward_model_metrics(preds[keys.PRED_TOUCH], rows[keys.NEXT_TOUCH], preds[keys.PRED_POSE], rows[keys.NEXT_POSE])

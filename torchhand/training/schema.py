@@ -31,8 +31,9 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from torchhand.envs.constants import OBJECTS
+from torchhand.envs.constants import OBJECTS, TOUCH_MODES
 from torchhand.errors import UserError
+from torchhand.synergies import SYNERGIES
 from torchhand.tasks import TASKS
 from torchhand.training.representation import FM_CRITICS, FM_INPUTS, FM_MODES
 
@@ -214,6 +215,40 @@ RENDER_RULES: dict[str, Rule] = {
     "torch_threads": _TORCH_THREADS,
 }
 
+#: ``recipes.collect``'s config (conf/collection/collect.yaml); ``objects`` and ``policy`` are
+#: checked where they are used (a list of names, a checkpoint path), each message naming its key
+COLLECT_RULES: dict[str, Rule] = {
+    "task": _choice("the task whose episodes the random policy plays", tuple(sorted(TASKS))),
+    "frames": _int("transitions per object", 100000, 1),
+    "synergy": _choice("the random policy's action space", SYNERGIES),
+    "touch": _choice("touch readings", tuple(TOUCH_MODES)),
+    "num_envs": _int("hands stepped together", 32, 1),
+    "frames_per_batch": _int("frames per collector batch", 4096, 1),
+    "chunk_size": _int("rows per memory-mapped chunk", 65536, 1),
+    "seed": _int("the collection's random seed", 0, 0),
+    "progress": _bool("show a progress bar"),
+}
+
+#: ``recipes.train_fm``'s config (conf/train_fm/train_fm.yaml)
+TRAIN_FM_RULES: dict[str, Rule] = {
+    "latent_dim": _int("the latent code's size (thesis: 5, 10, 20, 40)", 40, 1),
+    "batch_size": _int("rows per gradient step (thesis: 128, 256)", 256, 1),
+    "loss": _choice("the forward model's loss", ("thesis", "contact")),
+    "beta": _num("the pose term's weight", 10.0, 0),
+    "lr": _num("Adam's learning rate", 1.0e-3, 0, low_open=True),
+    "max_epochs": _int("epochs at most", 300, 1),
+    "patience": _int("epochs without a better validation loss before stopping", 15, 1),
+    "test_fraction": _num("share of the rows held out for the test set", 0.2, 0, 1, low_open=True),
+    "val_fraction": _num("share of the rest held out for validation", 0.3, 0, 1, low_open=True),
+    "max_transitions": _int("rows drawn at random to train on; null for all", 100000, 1, nullable=True),
+    "encoder_hidden": Rule("ints", "the encoder's hidden widths", "[256,128]", low=1),
+    "decoder_hidden": Rule("ints", "the decoder's hidden widths", "[128,256]", low=1),
+    "seed": _int("the split's and the weights' random seed", 0, 0),
+    "progress": _bool("show a progress bar"),
+    "tensorboard": _bool("log the losses to TensorBoard"),
+    "torch_threads": _TORCH_THREADS,
+}
+
 _MISSING = object()
 
 
@@ -256,4 +291,4 @@ def validate(cfg: DictConfig, rules: dict[str, Rule] | None = None) -> None:
     refuse(problems(cfg, rules))
 
 
-__all__ = ["ConfigError", "EVALUATE_RULES", "RENDER_RULES", "RULES", "Rule", "problem", "problems", "refuse", "validate"]
+__all__ = ["COLLECT_RULES", "ConfigError", "EVALUATE_RULES", "RENDER_RULES", "RULES", "TRAIN_FM_RULES", "Rule", "problem", "problems", "refuse", "validate"]

@@ -1,0 +1,1 @@
+"""Primary config of the torchhand-collect command (a package so Hydra finds it as pkg://torchhand.conf.collection)."""

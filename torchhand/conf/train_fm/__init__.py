@@ -1,0 +1,1 @@
+"""Primary config of the torchhand-train-fm command (a package so Hydra finds it as pkg://torchhand.conf.train_fm)."""
