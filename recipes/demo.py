@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-import sys
 import time
 
 import torch
@@ -13,16 +12,29 @@ from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from torchhand import keys, make_env
+from torchhand.cli import argv_entry
+from torchhand.envs.constants import OBJECTS, check_choice
+from torchhand.errors import UserError, named
+from torchhand.synergies import SYNERGIES
 from torchhand.tasks import TASKS
 
 DEFAULTS = {"task": "lift", "object": "egg", "synergy": "adhoc", "episodes": 5, "seed": 0}
 
 
-def main(argv: list[str]) -> dict:
+def _demo(argv: list[str]) -> dict:
+    bad = [a for a in argv if "=" not in a]
+    if bad:
+        raise UserError(f"{bad[0]!r} is not key=value; options are {sorted(DEFAULTS)}, e.g. task=lift episodes=5")
     cfg = OmegaConf.merge(OmegaConf.create(DEFAULTS), OmegaConf.from_dotlist(argv))
     unknown = set(cfg) - set(DEFAULTS)
     if unknown:
-        raise SystemExit(f"unknown option(s) {sorted(unknown)}; options are {sorted(DEFAULTS)} (as key=value)")
+        raise UserError(f"unknown option(s) {sorted(unknown)}; options are {sorted(DEFAULTS)} (as key=value)")
+    for key, choices in (("task", TASKS), ("object", OBJECTS), ("synergy", SYNERGIES)):
+        with named(key, cfg[key]):
+            check_choice(key, cfg[key], choices)
+    for key, low in (("episodes", 1), ("seed", 0)):
+        if isinstance(cfg[key], bool) or not isinstance(cfg[key], int) or cfg[key] < low:
+            raise UserError(f"{key}={cfg[key]!r}: an integer >= {low}, e.g. {key}={DEFAULTS[key]}")
     torch.manual_seed(cfg.seed)
     env = make_env(cfg.task, cfg.object, synergy=cfg.synergy, seed=cfg.seed)
     metric_key = TASKS[cfg.task].metric_key
@@ -52,5 +64,7 @@ def main(argv: list[str]) -> dict:
     return summary
 
 
+main = argv_entry("demo", _demo)
+
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main()

@@ -8,19 +8,21 @@ and its 95 % CI, the thesis's number) of a ``seeds.json`` or a ``docs/data/`` fi
 named after the file, beside it unless OUT_DIR is given.
 """
 
-import sys
-
+from torchhand.cli import argv_entry
+from torchhand.errors import UserError
 from torchhand.experiments.plots import plot_experiment
 
 
-def main(argv: list[str]) -> None:
-    if not argv or argv[0] in ("-h", "--help") or len(argv) > 2:
-        raise SystemExit(__doc__)
-    try:
-        plot_experiment(argv[0], argv[1] if len(argv) > 1 else None)
-    except FileNotFoundError as err:  # a mistyped directory: one line, no traceback
-        raise SystemExit(f"plot: {err}") from None
+def _plot(argv: list[str]) -> None:
+    if argv and argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return
+    if not argv or len(argv) > 2:
+        raise UserError(f"usage: python -m recipes.plot RUN_OR_SWEEP_OR_EXPERIMENT_DIR [OUT_DIR] (got {len(argv)} arguments)")
+    plot_experiment(argv[0], argv[1] if len(argv) > 1 else None)  # a mistyped directory: one line, exit 2
 
+
+main = argv_entry("plot", _plot)
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main()

@@ -116,6 +116,39 @@ def test_bad_input_is_one_message_naming_the_key_and_exit_2(command, args, key, 
     assert out.stderr.startswith(f"{command}: "), out.stderr[:600]
 
 
+#: the recipes that take plain arguments, not Hydra overrides: (recipe, argv, a phrase of the message)
+ARGV_BAD_INPUT = [
+    ("summarize", ["{tmp}/nope"], "no sweep directory"),
+    ("summarize", [], "usage: python -m recipes.summarize SWEEP_DIR"),
+    ("plot", ["{tmp}/nope"], "no directory"),
+    ("plot", ["{tmp}/nope.json"], "no directory"),
+    ("plot", [], "usage: python -m recipes.plot"),
+    ("demo", ["task=lfit"], "task=lfit: unknown task 'lfit'"),
+    ("demo", ["object=glass"], "object=glass: unknown object 'glass'"),
+    ("demo", ["episodes=0"], "episodes=0: an integer >= 1"),
+    ("demo", ["seed=abc"], "seed='abc': an integer >= 0"),
+    ("demo", ["colour=red"], "unknown option(s) ['colour']"),
+    ("demo", ["lift"], "'lift' is not key=value"),
+]
+
+
+@pytest.mark.parametrize("recipe, argv, phrase", ARGV_BAD_INPUT, ids=[f"{r}-{' '.join(a)}" for r, a, _ in ARGV_BAD_INPUT])
+def test_plain_argument_recipes_share_the_error_path(recipe, argv, phrase, tmp_path, capsys):
+    import importlib
+
+    main = importlib.import_module(f"recipes.{recipe}").main
+    with pytest.raises(SystemExit) as stop:
+        main([a.format(tmp=tmp_path) for a in argv])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2, err
+    assert err.startswith(f"{recipe}: ") and phrase in err and "Traceback" not in err, err
+
+
+def test_a_plain_argument_recipe_process_exits_2_without_a_traceback(tmp_path):
+    out = _process("summarize", str(tmp_path / "nope"))
+    assert out.returncode == 2 and out.stderr.startswith("summarize: no sweep directory") and "Traceback" not in out.stderr, out.stderr
+
+
 @pytest.mark.parametrize("command", ["train", "torchhand-train", "torchhand-evaluate", "collect", "torchhand-collect",
                                      "train_fm", "torchhand-train-fm"])
 def test_the_console_scripts_share_the_error_path(command, tmp_path):

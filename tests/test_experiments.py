@@ -3,6 +3,7 @@ chain checkpoints and models, write reports and plots, and continue after an int
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -153,11 +154,12 @@ def test_plot_recipe_on_a_run_directory(tmp_path):
 
     plot([str(run_dir)])
     assert list((run_dir / "plots").glob("*.png"))
-    with pytest.raises(SystemExit, match=f"^plot: no directory {tmp_path / 'nope'}: pass a run, sweep or experiment directory, or a per-seed JSON file$"):
-        plot([str(tmp_path / "nope")])  # the recipe prints that line and exits 1: no traceback
+    with pytest.raises(SystemExit) as stop:
+        plot([str(tmp_path / "nope")])  # the recipe prints one line and exits 2: no traceback
+    assert stop.value.code == 2
 
 
-def test_plot_recipe_on_a_per_seed_file(tmp_path):
+def test_plot_recipe_on_a_per_seed_file(tmp_path, capsys):
     """docs/data's per-seed files gather runs whose directories are gone: one figure per task,
     named after the file, with every seed's point and the IQM's interval."""
     from recipes.plot import main as plot
@@ -180,8 +182,9 @@ def test_plot_recipe_on_a_per_seed_file(tmp_path):
     plot([str(path)])  # beside the file by default
     assert (tmp_path / "campaign_lift.png").stat().st_size > 10_000
     (tmp_path / "empty.json").write_text(json.dumps({"rows": []}))
-    with pytest.raises(SystemExit, match="^plot: no rows in .*empty.json: a per-seed file holds"):
+    with pytest.raises(SystemExit) as stop:
         plot([str(tmp_path / "empty.json")])
+    assert stop.value.code == 2 and re.match("plot: no rows in .*empty.json: a per-seed file holds", capsys.readouterr().err)
 
 
 @pytest.mark.slow

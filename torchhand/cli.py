@@ -142,6 +142,31 @@ def user_errors(name: str, job):
     return checked
 
 
+def argv_entry(name: str, job):
+    """``job(argv)`` of a recipe that takes plain arguments (``recipes.summarize``, ``recipes.plot``,
+    ``recipes.demo``) with the error path the Hydra commands share: a :class:`~torchhand.errors.UserError`
+    is one line, ``<name>: <message>``, on stderr and exit status 2.
+
+    Examples:
+        >>> def job(argv):
+        ...     raise UserError(f"no directory {argv[0]}")
+        >>> argv_entry("plot", job)(["nope"])
+        Traceback (most recent call last):
+          ...
+        SystemExit: 2
+    """
+
+    def main(argv: list[str] | None = None):
+        try:
+            return job(sys.argv[1:] if argv is None else list(argv))
+        except UserError as err:
+            print(f"{name}: {err}", file=sys.stderr)
+            sys.exit(2)
+
+    main.__doc__ = job.__doc__
+    return main
+
+
 def check_config_groups(overrides: list[str], conf_dir: Path) -> None:
     """Refuse an override that chooses an option a config group does not have (``task=lfit``), with
     the options it does have, before Hydra composes anything (Hydra reports it as a failure, exit
@@ -277,6 +302,6 @@ tune = _console("tune")
 collect = _console("collect")
 train_fm = _console("train_fm")
 
-__all__ = ["COMMANDS", "PKG_CONF", "check_config_groups", "collect", "evaluate", "experiment", "hydra_entry", "render",
+__all__ = ["COMMANDS", "PKG_CONF", "argv_entry", "check_config_groups", "collect", "evaluate", "experiment", "hydra_entry", "render",
            "run_collect", "run_evaluate", "run_experiment_job", "run_render", "run_train", "run_train_fm", "run_tune", "train",
            "train_fm", "tune", "user_errors"]

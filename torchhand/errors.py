@@ -24,6 +24,10 @@ class DatasetNotFound(UserError, FileNotFoundError):
     """No transition dataset (no directory, or no ``meta.json`` in it) at a dataset path."""
 
 
+class NothingThere(UserError, FileNotFoundError):
+    """A directory or file a command was pointed at is missing, or holds nothing it can read."""
+
+
 class NotACheckpoint(UserError):
     """A file that is not a torchhand checkpoint: not a torch file, truncated, or another layout."""
 
@@ -59,4 +63,4 @@ def named(key: str, value):
         raise with_key(key, value, err) from None
 
 
-__all__ = ["CheckpointNotFound", "DatasetNotFound", "NotACheckpoint", "UserError", "named", "with_key"]
+__all__ = ["CheckpointNotFound", "DatasetNotFound", "NotACheckpoint", "NothingThere", "UserError", "named", "with_key"]

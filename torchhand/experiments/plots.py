@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from torchhand.errors import NothingThere
 from torchhand.tasks import TASKS, TaskAttribute
 
 REWARD_TAGS = ("train/episode_reward", "train/reward")
@@ -304,10 +305,10 @@ def plot_experiment(root: str | Path, out_dir: str | Path | None = None) -> list
     if root.suffix == ".json" and root.is_file():
         written = plot_seeds(root, out_dir)
         if not written:
-            raise FileNotFoundError(f"no rows in {root}: a per-seed file holds {{'rows': [...]}} as seeds.json does")
+            raise NothingThere(f"no rows in {root}: a per-seed file holds {{'rows': [...]}} as seeds.json does")
     else:
         if not root.is_dir():
-            raise FileNotFoundError(f"no directory {root}: pass a run, sweep or experiment directory, or a per-seed JSON file")
+            raise NothingThere(f"no directory {root}: pass a run, sweep or experiment directory, or a per-seed JSON file")
         written = plot_fm_losses(root, out_dir)
         if not written:
             written = plot_rewards(root, out_dir) + plot_seeds(root, out_dir)
@@ -315,7 +316,7 @@ def plot_experiment(root: str | Path, out_dir: str | Path | None = None) -> list
             if levels:
                 written += plot_efficiency(root, levels, out_dir)
         if not written:
-            raise FileNotFoundError(f"no TensorBoard logs under {root} (logger=tensorboard writes them into each run directory)")
+            raise NothingThere(f"no TensorBoard logs under {root} (logger=tensorboard writes them into each run directory)")
     for p in written:
         print(f"written {p}")
     return written

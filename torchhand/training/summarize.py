@@ -10,13 +10,14 @@ from pathlib import Path
 import yaml
 
 from torchhand.atomic import write_text_atomic
+from torchhand.errors import NothingThere
 
 
 def collect(sweep_dir: str | Path) -> list[dict]:
     """One row per (run, evaluated object) found under ``sweep_dir``."""
     sweep_dir = Path(sweep_dir)
     if not sweep_dir.is_dir():
-        raise FileNotFoundError(f"no sweep directory {sweep_dir}: pass the directory Hydra printed for the multirun")
+        raise NothingThere(f"no sweep directory {sweep_dir}: pass the directory Hydra printed for the multirun")
     rows = []
     for path in sorted(sweep_dir.rglob("eval.json")):
         run = path.parent
@@ -33,7 +34,7 @@ def collect(sweep_dir: str | Path) -> list[dict]:
                     row[f"{policy}_reward_mean"] = res[policy]["episode_reward"]["mean"]
             rows.append(row)
     if not rows:
-        raise FileNotFoundError(f"no eval.json under {sweep_dir}: have the runs finished?")
+        raise NothingThere(f"no eval.json under {sweep_dir}: have the runs finished?")
     return rows
 
 
