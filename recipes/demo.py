@@ -25,7 +25,11 @@ def _demo(argv: list[str]) -> dict:
     bad = [a for a in argv if "=" not in a]
     if bad:
         raise UserError(f"{bad[0]!r} is not key=value; options are {sorted(DEFAULTS)}, e.g. task=lift episodes=5")
-    cfg = OmegaConf.merge(OmegaConf.create(DEFAULTS), OmegaConf.from_dotlist(argv))
+    try:
+        given = OmegaConf.from_dotlist(argv)
+    except Exception as err:  # OmegaConf's parser errors have no common base class beyond Exception
+        raise UserError(f"cannot read {' '.join(argv)!r} as key=value pairs ({type(err).__name__}: {str(err).splitlines()[0]})") from None
+    cfg = OmegaConf.merge(OmegaConf.create(DEFAULTS), given)
     unknown = set(cfg) - set(DEFAULTS)
     if unknown:
         raise UserError(f"unknown option(s) {sorted(unknown)}; options are {sorted(DEFAULTS)} (as key=value)")

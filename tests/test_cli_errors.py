@@ -61,6 +61,21 @@ def boolean_touch_dataset(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope="module")
+def ten_rows_dataset(tmp_path_factory):
+    """A dataset of ten (zero) rows: too few to train a forward model on three of them."""
+    import torch
+    from tensordict import TensorDict
+
+    from torchhand.data import FIELDS, TransitionWriter
+
+    path = tmp_path_factory.mktemp("bad") / "ten"
+    rows = TensorDict({k: torch.zeros(10, *([3] if d.is_floating_point else []), dtype=d) for k, d in FIELDS.items()}, batch_size=[10])
+    with TransitionWriter(path, [("touch", 3)], tasks=["explore"]) as writer:
+        writer.add(rows)
+    return path
+
+
 #: (command, its overrides, the key the message must name, a phrase of the message)
 BAD_INPUT = [
     ("train", ["checkpoint=does/not/exist.pt"], "checkpoint=does/not/exist.pt", "no checkpoint at"),
@@ -90,12 +105,15 @@ BAD_INPUT = [
     ("collect", ["frames=0"], "frames=0", "an integer >= 1"),
     ("collect", ["task=lfit"], "task='lfit'", "one of explore, lift, rotate, stabilize"),
     ("collect", ["synergy=adhok"], "synergy='adhok'", "one of adhoc"),
-    ("collect", ["policy=does/not/exist.pt"], "policy=does/not/exist.pt", "no checkpoint at"),
+    ("collect", ["policy=does/not/exist.pt"], "policy=does/not/exist.pt", "policy=does/not/exist.pt: no checkpoint at"),
+    ("collect", ["objects=[cube,cube]"], "objects=['cube', 'cube']", "named twice"),
+    ("collect", ["objects=[]"], "objects=[]", "name at least one object"),
     ("collect", ["policy=zoo:nope"], "policy=zoo:nope", "no zoo policy 'nope'"),
     ("collect", ["out={boolean}"], "out=", "touch=boolean (this command: continuous)"),
     ("train_fm", ["dataset=does/not/exist"], "dataset=does/not/exist", "no transition dataset at"),
     ("train_fm", ["dataset={boolean}", "latent_dim=0"], "latent_dim=0", "an integer >= 1"),
-    ("train_fm", ["dataset={boolean}", "test_fraction=1.5"], "test_fraction=1.5", "a number > 0 and <= 1"),
+    ("train_fm", ["dataset={boolean}", "test_fraction=1.0"], "test_fraction=1.0", "a number > 0 and < 1"),
+    ("train_fm", ["dataset={ten}", "max_transitions=3"], "3 transitions", "too few to split"),
     ("train_fm", ["dataset={boolean}"], "dataset=", "holds no complete chunk yet"),
 ]
 
@@ -103,8 +121,8 @@ BAD_INPUT = [
 @pytest.mark.parametrize("command, args, key, phrase", BAD_INPUT,
                          ids=[f"{c}-{' '.join(a)}" for c, a, _, _ in BAD_INPUT])
 def test_bad_input_is_one_message_naming_the_key_and_exit_2(command, args, key, phrase, random_bytes, boolean_touch_dataset,
-                                                           tmp_path):
-    args = [a.format(random=random_bytes, boolean=boolean_touch_dataset) for a in args]
+                                                           ten_rows_dataset, tmp_path):
+    args = [a.format(random=random_bytes, boolean=boolean_touch_dataset, ten=ten_rows_dataset) for a in args]
     # where a job would start, Hydra's record goes to the test's directory, not the clone's outputs/
     where = {"train": [f"hydra.run.dir={tmp_path}"], "experiment": [f"hydra.run.dir={tmp_path}", f"experiment_dir={tmp_path}"],
              "tune": [f"hydra.run.dir={tmp_path}", f"tune_dir={tmp_path}"], "train_fm": [f"hydra.run.dir={tmp_path}"],
@@ -120,15 +138,19 @@ def test_bad_input_is_one_message_naming_the_key_and_exit_2(command, args, key, 
 ARGV_BAD_INPUT = [
     ("summarize", ["{tmp}/nope"], "no sweep directory"),
     ("summarize", [], "usage: python -m recipes.summarize SWEEP_DIR"),
+    ("summarize", ["{tmp}/sweep"], "eval.json is not valid JSON"),
     ("plot", ["{tmp}/nope"], "no directory"),
     ("plot", ["{tmp}/nope.json"], "no directory"),
     ("plot", [], "usage: python -m recipes.plot"),
+    ("plot", ["{tmp}/bad.json"], "bad.json is not valid JSON"),
+    ("plot", ["{tmp}/list.json"], "list.json holds a list, not a per-seed file"),
     ("demo", ["task=lfit"], "task=lfit: unknown task 'lfit'"),
     ("demo", ["object=glass"], "object=glass: unknown object 'glass'"),
     ("demo", ["episodes=0"], "episodes=0: an integer >= 1"),
     ("demo", ["seed=abc"], "seed='abc': an integer >= 0"),
     ("demo", ["colour=red"], "unknown option(s) ['colour']"),
     ("demo", ["lift"], "'lift' is not key=value"),
+    ("demo", ["episodes=[1"], "cannot read 'episodes=[1' as key=value pairs"),
 ]
 
 
@@ -137,6 +159,10 @@ def test_plain_argument_recipes_share_the_error_path(recipe, argv, phrase, tmp_p
     import importlib
 
     main = importlib.import_module(f"recipes.{recipe}").main
+    (tmp_path / "bad.json").write_text("{not json")
+    (tmp_path / "list.json").write_text("[1, 2]")
+    (tmp_path / "sweep" / "0_run").mkdir(parents=True)
+    (tmp_path / "sweep" / "0_run" / "eval.json").write_text('{"results": ')  # cut short
     with pytest.raises(SystemExit) as stop:
         main([a.format(tmp=tmp_path) for a in argv])
     err = capsys.readouterr().err

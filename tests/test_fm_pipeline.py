@@ -217,7 +217,21 @@ def _assert_complete(out):
     assert meta["transitions_per_task"] == {"explore": {"cube": 3000, "egg": 3000}}
     assert rows.shape[0] == 6000 and torch.isfinite(rows[keys.STATE]).all()
     assert torch.unique(rows[keys.STATE], dim=0).shape[0] == 6000
+    assert torch.unique(rows[keys.POLICY_ACTION], dim=0).shape[0] == 6000  # nor the random actions replayed
     return rows
+
+
+def test_a_completion_counts_the_chunks_not_a_stale_meta_json(tmp_path):
+    """A kill between a chunk's rename and meta.json's update leaves the chunk uncounted there: the
+    next run must count the chunks on disk, not record that chunk's rows again."""
+    small = ["objects=[cube]", "num_envs=4", "frames_per_batch=64", "chunk_size=64", "progress=false", f"out={tmp_path}"]
+    collect_from_cfg(compose_cfg("collection", "collect", *small, "frames=64"))
+    stale = (tmp_path / "meta.json").read_text()
+    collect_from_cfg(compose_cfg("collection", "collect", *small, "frames=128"))
+    (tmp_path / "meta.json").write_text(stale)  # as if killed before the metadata of the second chunk
+    collect_from_cfg(compose_cfg("collection", "collect", *small, "frames=128"))
+    assert read_meta(tmp_path)["transitions_per_task"] == {"explore": {"cube": 128}}
+    assert load_transitions(tmp_path)[0].shape[0] == 128
 
 
 def test_collect_killed_mid_way_keeps_every_completed_chunk_and_the_same_command_completes_it(tmp_path):

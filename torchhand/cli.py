@@ -83,13 +83,11 @@ def run_collect(cfg: DictConfig) -> dict:
 def run_train_fm(cfg: DictConfig) -> float:
     """Train a forward model (``torchhand-train-fm dataset=PATH latent_dim=40``); return its
     validation loss, for Hydra sweepers."""
-    from torchhand.errors import named
     from torchhand.training.forward_model import train_forward_model
     from torchhand.training.schema import TRAIN_FM_RULES, validate
 
     validate(cfg, TRAIN_FM_RULES)
-    with named("dataset", cfg.dataset):
-        return train_forward_model(cfg)["val_loss"]
+    return train_forward_model(cfg)["val_loss"]
 
 
 def run_experiment_job(cfg: DictConfig) -> None:

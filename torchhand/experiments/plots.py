@@ -7,6 +7,7 @@ single run directory all plot the same way.
 
 from __future__ import annotations
 
+import json
 import re
 from collections import defaultdict
 from collections.abc import Mapping
@@ -200,8 +201,6 @@ def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path
     under ``docs/data/`` gather rows of several experiments and sessions, whose run directories
     need not be on the machine that draws them.
     """
-    import json
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -216,7 +215,9 @@ def plot_seeds(root: str | Path, out_dir: str | Path | None = None) -> list[Path
         out_dir = Path(out_dir) if out_dir else root / "plots"
     if not path.is_file():
         return []
-    data = json.loads(path.read_text())
+    data = _read_json(path)
+    if not isinstance(data, dict):
+        raise NothingThere(f"{path} holds a {type(data).__name__}, not a per-seed file ({{'rows': [...]}} as seeds.json)")
     by_task = defaultdict(list)
     for r in data.get("rows", []):
         by_task[r["task"]].append(r)
@@ -295,6 +296,13 @@ def _efficiency_levels(root: Path) -> dict | None:
     plan = OmegaConf.load(config).get("plan") or {}
     levels = plan.get("efficiency") if hasattr(plan, "get") else None
     return dict(levels) if levels else None
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise NothingThere(f"{path} is not valid JSON ({err}); pass a per-seed file such as an experiment's seeds.json") from None
 
 
 def plot_experiment(root: str | Path, out_dir: str | Path | None = None) -> list[Path]:

@@ -38,14 +38,17 @@ def collect_from_cfg(cfg: DictConfig) -> dict:
     validate(cfg, COLLECT_RULES)
     objects = list(cfg.objects) if not isinstance(cfg.objects, str) else [cfg.objects]
     with named("objects", objects):
+        if not objects:
+            raise UserError("name at least one object, e.g. objects=[cube,egg,pen]")
         for obj in objects:
             check_choice("object", obj, OBJECTS)
+        if len(set(objects)) < len(objects):  # frames is per object: a second copy would double one object's count
+            raise UserError("an object is named twice; frames is the count per object: raise it to record more")
     out = Path(cfg.out)
     source = {"policy": _source_name(cfg.policy)}
     if cfg.policy == "random":
         source.update(touch=cfg.get("touch", "continuous"), synergy=str(cfg.synergy))
     have = _recorded(out, source)
-    torch.manual_seed(cfg.seed)
     torch.set_num_threads(1)  # the rollout pool has the cores; the policy is one small MLP
     started = time.perf_counter()
     with GracefulStop() as stop:
@@ -56,7 +59,8 @@ def collect_from_cfg(cfg: DictConfig) -> dict:
               flush=True)
         raise Interrupted(128 + stop.signum)
     if writer is None:  # every object was complete already
-        writer = TransitionWriter(out, read_meta(out)["layout"], tasks=[cfg.task], chunk_size=cfg.chunk_size)
+        meta = read_meta(out)
+        writer = TransitionWriter(out, meta["layout"], tasks=meta["tasks"], chunk_size=cfg.chunk_size)
     writer.close()
     elapsed = time.perf_counter() - started
     n = writer.meta["num_transitions"]
@@ -92,8 +96,7 @@ def _record(cfg: DictConfig, objects: list[str], out: Path, source: dict, have: 
                                touch=cfg.get("touch", "continuous"))
             policy = None
         else:
-            with named("policy", cfg.policy):
-                env, policy, payload = load_policy(cfg.policy, object=obj, seed=seed, batched=True)
+            env, policy, payload = load_policy(cfg.policy, object=obj, seed=seed, batched=True, key="policy")
             task = payload["meta"]["task"]
             done = have.get(task, {}).get(obj, 0)
             if done >= frames:
@@ -112,6 +115,9 @@ def _record(cfg: DictConfig, objects: list[str], out: Path, source: dict, have: 
             writer = TransitionWriter(out, state_layout_of(env), tasks=[task], chunk_size=cfg.chunk_size, info=info)
         elif task not in writer.meta["tasks"]:
             writer.meta["tasks"].append(task)
+        # The random actions (and a policy's sampling) come from torch's generator: seeded per object and
+        # moved on with the rows already there, as the env's seed is, so a completion repeats no actions.
+        torch.manual_seed(seed + done)
         collect(env, policy, writer, frames=frames - done, object=obj, task=task,
                 frames_per_batch=int(cfg.frames_per_batch), progress=cfg.progress, should_stop=lambda: stop.requested)
         writer.flush()  # one object's rows never wait in memory while the next one collects (nor a Ctrl-C's)
@@ -136,12 +142,22 @@ def _recorded(out: Path, source: dict) -> dict[str, dict[str, int]]:
         what = ", ".join(f"{k}={a} (this command: {b})" for k, (a, b) in differ.items())
         raise UserError(f"out={out} holds transitions recorded with {what}: one dataset is one source; "
                         f"pass another out= and train on both with recipes.train_fm dataset=[{out},<new out>]")
-    if "transitions_per_task" not in meta:  # written before the per-task counts: recount its chunks
-        meta = TransitionWriter(out, meta["layout"], tasks=meta["tasks"]).meta
-    return meta["transitions_per_task"]
+    # The chunks are the truth, not meta.json's counts: a kill between a chunk's rename and the
+    # metadata's update leaves one chunk uncounted there (the writer recounts them all, and records it).
+    return TransitionWriter(out, meta["layout"], tasks=meta["tasks"]).meta["transitions_per_task"]
 
 
 def _source_name(policy) -> str:
-    """``random``, a ``zoo:<name>``, or a checkpoint's absolute path (one checkpoint, however spelled)."""
+    """``random``, a ``zoo:<name>``, or a checkpoint's absolute path (one checkpoint, however spelled);
+    any other label as it is.
+
+    Examples:
+        >>> _source_name("training (ppo)"), _source_name("zoo:lift-cube")
+        ('training (ppo)', 'zoo:lift-cube')
+        >>> _source_name("runs/a/../a/last.pt") == _source_name("runs/a/last.pt")
+        True
+    """
     policy = str(policy)
-    return policy if policy == "random" or policy.startswith("zoo:") else str(Path(policy).expanduser().resolve())
+    if policy == "random" or policy.startswith("zoo:") or not (policy.endswith(".pt") or "/" in policy):
+        return policy  # a name, or another writer's label ("training (ppo)" of recipes.train collect=true)
+    return str(Path(policy).expanduser().resolve())

@@ -26,7 +26,7 @@ from tqdm import tqdm
 from torchhand import keys
 from torchhand.atomic import write_json_atomic, write_text_atomic
 from torchhand.data import load_transitions
-from torchhand.errors import UserError
+from torchhand.errors import UserError, named
 from torchhand.models.forward_model import load_forward_model, make_forward_model, save_forward_model, set_normalization
 from torchhand.objectives import ForwardModelLoss, forward_model_metrics
 from torchhand.training.logging import RunLogger
@@ -52,8 +52,9 @@ def split_indices(n: int, *, test_fraction: float, val_fraction: float, seed: in
     perm = torch.randperm(n, generator=torch.Generator().manual_seed(int(seed)))
     n_test = int(round(test_fraction * n))
     n_val = int(round(val_fraction * (n - n_test)))
-    if n - n_test - n_val < 1 or n_val < 1 or n_test < 1:
-        raise UserError(f"{n} transitions are too few to split into test, validation and training sets")
+    if n - n_test - n_val < 2 or n_val < 1 or n_test < 1:  # the normalization's spread needs two training rows
+        raise UserError(f"{n} transitions are too few to split into test, validation and training sets "
+                        f"(at least 2 training rows); collect more or raise max_transitions")
     return {"test": perm[:n_test], "val": perm[n_test : n_test + n_val], "train": perm[n_test + n_val :]}
 
 
@@ -103,7 +104,8 @@ def train_forward_model(cfg: DictConfig) -> dict:
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(int(cfg.get("torch_threads") or os.cpu_count() or 1))
     datasets = [cfg.dataset] if isinstance(cfg.dataset, str) else list(cfg.dataset)
-    rows, data_meta = load_transitions(datasets)
+    with named("dataset", cfg.dataset):
+        rows, data_meta = load_transitions(datasets)
     rows = subset(rows.select(keys.STATE, keys.ACTION, keys.NEXT_TOUCH, keys.NEXT_POSE), cfg.get("max_transitions"), cfg.seed)
     split = split_indices(rows.shape[0], test_fraction=cfg.test_fraction, val_fraction=cfg.val_fraction, seed=cfg.seed)
     train, val, test = rows[split["train"]], rows[split["val"]], rows[split["test"]]
@@ -183,6 +185,9 @@ def train_forward_model(cfg: DictConfig) -> dict:
         if bad >= cfg.patience:
             break
     bar.close()
+    if best_state is None:
+        raise UserError(f"no epoch of {len(history)} had a finite validation loss (a learning rate too large? lr={cfg.lr}); "
+                        f"lower lr, e.g. lr=1e-3")
     fm.load_state_dict(best_state)
     fm.eval()
     test_terms = _evaluate(loss_module, test)

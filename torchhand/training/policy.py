@@ -64,15 +64,17 @@ def load_policy_into(payload: dict, agent, env, *, with_optimizers: bool) -> Non
 
 def load_policy(
     checkpoint: str | Path, *, object: str | None = None, seed: int = 0, batched: bool = False, episodes: int | None = None,
-    num_envs: int | None = None,
+    num_envs: int | None = None, key: str = "checkpoint",
 ):
     """A checkpoint's policy and an env for it (its task, synergy and frozen obs normalization).
 
     Returns ``(env, policy, payload)``; ``object`` defaults to the one it was trained on;
     ``batched=True`` builds the config's batch of hands, ``episodes`` a batch sized for evaluating
     that many episodes (at most the config's ``env.num_envs``), ``num_envs`` that many hands.
+    ``key``: the command's name for the checkpoint, which an error message names (``policy`` in
+    ``recipes.collect``).
     """
-    with named("checkpoint", checkpoint):  # the commands' key for it: the message names what to change
+    with named(key, checkpoint):  # the commands' key for it: the message names what to change
         payload = load_checkpoint(checkpoint)
     cfg = OmegaConf.create(payload["meta"]["config"])
     cfg.seed = seed

@@ -53,6 +53,7 @@ class Rule:
     low: float | None = None
     high: float | None = None
     low_open: bool = False
+    high_open: bool = False
     nullable: bool = False
     choices: tuple = ()
 
@@ -66,7 +67,7 @@ class Rule:
             if self.low is not None:
                 bounds.append(f"{'>' if self.low_open else '>='} {self.low:g}")
             if self.high is not None:
-                bounds.append(f"<= {self.high:g}")
+                bounds.append(f"{'<' if self.high_open else '<='} {self.high:g}")
             if self.kind == "ints":
                 text = "a list of integers" + (f", each {' and '.join(bounds)}" if bounds else "") + ", at least one"
             else:
@@ -93,7 +94,7 @@ class Rule:
             return False
         if self.low is not None and (value <= self.low if self.low_open else value < self.low):
             return False
-        return self.high is None or value <= self.high
+        return self.high is None or (value < self.high if self.high_open else value <= self.high)
 
 
 def _int(what, example, low=None, **kw):
@@ -238,8 +239,8 @@ TRAIN_FM_RULES: dict[str, Rule] = {
     "lr": _num("Adam's learning rate", 1.0e-3, 0, low_open=True),
     "max_epochs": _int("epochs at most", 300, 1),
     "patience": _int("epochs without a better validation loss before stopping", 15, 1),
-    "test_fraction": _num("share of the rows held out for the test set", 0.2, 0, 1, low_open=True),
-    "val_fraction": _num("share of the rest held out for validation", 0.3, 0, 1, low_open=True),
+    "test_fraction": _num("share of the rows held out for the test set", 0.2, 0, 1, low_open=True, high_open=True),
+    "val_fraction": _num("share of the rest held out for validation", 0.3, 0, 1, low_open=True, high_open=True),
     "max_transitions": _int("rows drawn at random to train on; null for all", 100000, 1, nullable=True),
     "encoder_hidden": Rule("ints", "the encoder's hidden widths", "[256,128]", low=1),
     "decoder_hidden": Rule("ints", "the decoder's hidden widths", "[128,256]", low=1),

@@ -21,7 +21,10 @@ def collect(sweep_dir: str | Path) -> list[dict]:
     rows = []
     for path in sorted(sweep_dir.rglob("eval.json")):
         run = path.parent
-        data = json.loads(path.read_text())
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as err:  # a run killed while writing it (older versions), or edited by hand
+            raise NothingThere(f"{path} is not valid JSON ({err}); re-evaluate that run or remove the file") from None
         overrides_file = run / ".hydra" / "overrides.yaml"
         overrides = yaml.safe_load(overrides_file.read_text()) if overrides_file.is_file() else []
         for object, res in data.get("results", {}).items():
