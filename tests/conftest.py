@@ -125,6 +125,16 @@ LONGEST_FIRST = ["test_learning.py", "test_training.py", "test_experiments.py", 
                  "test_representations.py"]
 
 
+def zero_rows(n):
+    """``n`` all-zero transition rows of every field (3 wide where a field is a vector): for the
+    tests of dataset files, whose values do not matter."""
+    from tensordict import TensorDict
+
+    from torchhand.data import FIELDS
+
+    return TensorDict({k: torch.zeros(n, *([3] if d.is_floating_point else []), dtype=d) for k, d in FIELDS.items()}, batch_size=[n])
+
+
 def state_tensors(state, prefix=""):
     """A state dict's tensors by dotted name, nested dicts flattened (VecNorm's state nests them),
     each cloned: a snapshot to compare a later state with."""

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_here
+from conftest import run_here, zero_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the installed console scripts sit beside the interpreter that runs the tests (pip install -e .)
@@ -64,15 +64,11 @@ def boolean_touch_dataset(tmp_path_factory):
 @pytest.fixture(scope="module")
 def ten_rows_dataset(tmp_path_factory):
     """A dataset of ten (zero) rows: too few to train a forward model on three of them."""
-    import torch
-    from tensordict import TensorDict
-
-    from torchhand.data import FIELDS, TransitionWriter
+    from torchhand.data import TransitionWriter
 
     path = tmp_path_factory.mktemp("bad") / "ten"
-    rows = TensorDict({k: torch.zeros(10, *([3] if d.is_floating_point else []), dtype=d) for k, d in FIELDS.items()}, batch_size=[10])
     with TransitionWriter(path, [("touch", 3)], tasks=["explore"]) as writer:
-        writer.add(rows)
+        writer.add(zero_rows(10))
     return path
 
 

@@ -23,7 +23,7 @@ from torchhand.training.collect import collect_from_cfg
 from torchhand.training.forward_model import evaluate_forward_model, split_indices, train_forward_model
 from torchhand.transforms import DEFAULT_FM, AppliedAction, ForwardModelEncoding
 
-from conftest import ALL_OBJECTS, ALL_TASKS, run_here, train_here
+from conftest import ALL_OBJECTS, ALL_TASKS, run_here, train_here, zero_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -184,7 +184,7 @@ def test_missing_dataset_is_a_clear_error(tmp_path):
 
 
 def test_writer_refuses_another_layout_and_appends_to_its_own(tmp_path):
-    rows = TensorDict({k: torch.zeros(5, *([3] if d.is_floating_point else []), dtype=d) for k, d in FIELDS.items()}, batch_size=[5])
+    rows = zero_rows(5)
     with TransitionWriter(tmp_path, [("touch", 3)], tasks=["explore"], chunk_size=4) as w:
         w.add(rows)
     with TransitionWriter(tmp_path, [("touch", 3)], tasks=["lift"], chunk_size=4) as w:

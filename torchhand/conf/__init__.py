@@ -145,8 +145,7 @@ def register_task_configs() -> list[str]:
     return added
 
 
-#: the groups :func:`register_task_configs` stores entries in
-STORED_GROUPS = ("task_defaults", "task", *THESIS_RECIPE, "task_recipe")
+#: ``group/name`` of every entry :func:`register_task_configs` stored
 _STORED: set[str] = set()
 
 
@@ -175,12 +174,11 @@ def set_aside():
         node = repo.get(group, {}).pop(f"{name}.yaml", None)
         if node is not None:
             hidden[(group, name)] = node
-    emptied = {g: repo.pop(g) for g in STORED_GROUPS if g in repo and repo[g] == {}}
+    for group in {g for g, _ in hidden if repo.get(g) == {}}:  # an empty group is still a group to Hydra
+        del repo[group]
     try:
         yield
     finally:
-        for group in emptied:
-            repo.setdefault(group, {})
         for (group, name), node in hidden.items():
             repo.setdefault(group, {})[f"{name}.yaml"] = node
 
@@ -197,4 +195,4 @@ def stored_options(group: str) -> list[str]:
 
 register_task_configs()  # the tasks torchhand ships; a task registered later: call it again
 
-__all__ = ["CONF_DIR", "STORED_GROUPS", "THESIS_RECIPE", "register_task_configs", "set_aside", "stored_options", "task_config"]
+__all__ = ["CONF_DIR", "THESIS_RECIPE", "register_task_configs", "set_aside", "stored_options", "task_config"]

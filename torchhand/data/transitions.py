@@ -229,7 +229,7 @@ class TransitionWriter:
         part = TensorDict.load_memmap(chunk)
         ids, tasks = part[keys.OBJECT_ID], part[keys.TASK_ID]
         meta, counts = self.meta, self.meta["transitions_per_object"]
-        per_task = meta.setdefault("transitions_per_task", {})
+        per_task = meta["transitions_per_task"]
         meta["chunks"].append([chunk.name, int(ids.shape[0])])
         meta["num_chunks"] += 1
         meta["num_transitions"] += int(ids.shape[0])
@@ -240,7 +240,8 @@ class TransitionWriter:
                 for t, task in enumerate(meta["tasks"]):
                     m = int(((ids == i) & (tasks == t)).sum())
                     if m:
-                        per_task.setdefault(task, {})[name] = per_task.get(task, {}).get(name, 0) + m
+                        bucket = per_task.setdefault(task, {})
+                        bucket[name] = bucket.get(name, 0) + m
         meta["bytes_on_disk"] += _chunk_bytes(chunk)
 
     def _write_meta(self) -> None:

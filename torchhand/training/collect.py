@@ -88,24 +88,22 @@ def _record(cfg: DictConfig, objects: list[str], out: Path, source: dict, have: 
     writer, task, frames = None, cfg.task, int(cfg.frames)
     for i, obj in enumerate(objects):
         seed = int(cfg.seed) + 1000 * i
-        payload = None
-        if cfg.policy == "random":
-            done = have.get(task, {}).get(obj, 0)
-            if done < frames:  # fresh episodes for the rest: the seed moves on with the rows already there
-                env = make_env(task, obj, synergy=cfg.synergy, num_envs=cfg.num_envs, seed=seed + done,
-                               touch=cfg.get("touch", "continuous"))
-            policy = None
-        else:
+        env = policy = payload = None
+        if cfg.policy != "random":  # the checkpoint's own task: its counts are the ones to complete
             env, policy, payload = load_policy(cfg.policy, object=obj, seed=seed, batched=True, key="policy")
             task = payload["meta"]["task"]
-            done = have.get(task, {}).get(obj, 0)
-            if done >= frames:
-                env.close()
-            elif done:
-                env.set_seed(seed + done)
+        done = have.get(task, {}).get(obj, 0)
         if done >= frames:
+            if env is not None:
+                env.close()
             print(f"{obj}: {out} already holds {done} {task} transitions (frames={frames}); skipped", flush=True)
             continue
+        # fresh episodes for the rest: the env's seed moves on with the rows already there
+        if env is None:
+            env = make_env(task, obj, synergy=cfg.synergy, num_envs=cfg.num_envs, seed=seed + done,
+                           touch=cfg.get("touch", "continuous"))
+        elif done:
+            env.set_seed(seed + done)
         if done:
             print(f"{obj}: {out} holds {done} of {frames} {task} transitions; recording the other {frames - done}", flush=True)
         if writer is None:
@@ -125,6 +123,7 @@ def _record(cfg: DictConfig, objects: list[str], out: Path, source: dict, have: 
         if stop.requested:
             break
     return writer
+
 
 def _recorded(out: Path, source: dict) -> dict[str, dict[str, int]]:
     """The transitions ``out`` already holds, per task and object (none for a new directory); a
