@@ -17,6 +17,7 @@ from torchrl.envs.utils import check_env_specs
 
 from torchhand import keys, make_env
 from torchhand.data import FIELDS, TransitionWriter, chunk_dirs, load_transitions, read_meta
+from torchhand.errors import UserError
 from torchhand.models.forward_model import encoder_of, load_forward_model, make_forward_model
 from torchhand.testing import RecordingEnv
 from torchhand.training.collect import collect_from_cfg
@@ -262,6 +263,23 @@ def test_collect_stopped_by_sigterm_keeps_its_rows_and_a_complete_one_is_left_al
     again = run_here("collect", f"out={out}", *COLLECT)  # complete: nothing recorded, nothing changed
     assert "cube: " in again.stdout and "already holds 3000 explore transitions (frames=3000); skipped" in again.stdout
     assert torch.equal(load_transitions(out)[0][keys.STATE], rows[keys.STATE])
+
+
+def test_a_policys_dataset_is_completed_in_its_own_task_and_not_mixed_with_random_rows(tmp_path):
+    """With a trained policy the counts to complete are the checkpoint's task's (lift for
+    zoo:lift-cube, whatever ``task=`` says), the completion records fresh episodes, and random
+    actions are refused into it."""
+    small = ["policy=zoo:lift-cube", "objects=[cube]", "frames_per_batch=64", "chunk_size=64", "progress=false",
+             f"out={tmp_path}"]
+    collect_from_cfg(compose_cfg("collection", "collect", *small, "frames=64"))
+    collect_from_cfg(compose_cfg("collection", "collect", *small, "frames=192"))
+    rows, meta = load_transitions(tmp_path)
+    assert meta["tasks"] == ["lift"] and meta["transitions_per_task"] == {"lift": {"cube": 192}}
+    assert torch.unique(rows[keys.STATE], dim=0).shape[0] == 192  # no episode of the first run recorded again
+    again = collect_from_cfg(compose_cfg("collection", "collect", *small, "frames=192"))
+    assert again["transitions"] == 192
+    with pytest.raises(UserError, match="recorded with policy=zoo:lift-cube"):
+        collect_from_cfg(compose_cfg("collection", "collect", *small[1:], "frames=256"))
 
 
 def test_split_sizes_follow_the_thesis():
