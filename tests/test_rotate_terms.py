@@ -8,7 +8,7 @@ import torch
 
 from torchhand import keys, make_env
 from torchhand.envs import hand_model
-from torchhand.geometry import quat_from_axis_angle, quat_mul
+from torchhand.geometry import quat_from_axis_angle, quat_mul, twist_angle
 from torchhand.tasks import RotateTask
 
 DT = 0.04  # 20 substeps of the model's 2 ms
@@ -184,6 +184,13 @@ def test_train_options_reach_the_training_env_only():
     from torchhand.training.envs import env_from_cfg
 
     with initialize_config_module("conf", version_base=None):
-        cfg = compose("train", overrides=["task=rotate", "task.train_options.goal_timeout=3", "env.num_envs=2"])
-    assert _rotate_task(env_from_cfg(cfg, seed=0, training=True)).goal_timeout == 3
-    assert _rotate_task(env_from_cfg(cfg, seed=0)).goal_timeout is None
+        cfg = compose("train", overrides=["task=rotate", "task.train_options.goal_timeout=3", "env.num_envs=2",
+                                          "task.train_options.start_turn_axis=z"])
+    train_env, eval_env = env_from_cfg(cfg, seed=0, training=True), env_from_cfg(cfg, seed=0)
+    assert _rotate_task(train_env).goal_timeout == 3
+    assert _rotate_task(eval_env).goal_timeout is None
+    assert train_env.reset_options.start_turn_axis == "z" and eval_env.reset_options.start_turn_axis is None
+    # the training env's hands start at other headings about z; the thesis's all start alike
+    yaw = lambda env: twist_angle(env.reset()[keys.OBJECT_POSE][..., 3:], "z")  # noqa: E731
+    turned, thesis = yaw(train_env), yaw(eval_env)
+    assert (turned[0] - turned[1]).abs() > 0.05 and (thesis[0] - thesis[1]).abs() < 0.02

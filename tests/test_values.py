@@ -186,6 +186,41 @@ def test_orientation_spread_covers_the_rotation_group():
     np.testing.assert_allclose(np.linalg.norm(qpos[:, obj[3:]], axis=-1), 1.0, atol=1e-12)
 
 
+@pytest.mark.parametrize("axis", ["z", "x"])
+def test_a_start_turn_is_a_uniform_turn_about_the_world_axis_only(axis):
+    """``start_turn_axis``: each start is the initial orientation turned about the world ``axis``
+    (left-multiplied) by an angle uniform in [-pi, pi], and nothing else moves. The turn angles'
+    mean is 0 and their std pi/sqrt(3) = 1.81 rad (standard errors for N = 4000: 0.029 and ~0.012;
+    bounds 0.15 and 0.06, 5 of them)."""
+    init_qpos, qpos, _ = _starts(seed=4, start_turn_axis=axis)
+    obj = HAND.object_qpos_adr
+    inv, rel = np.zeros(4), np.zeros((N_STARTS, 4))
+    mujoco.mju_negQuat(inv, init_qpos[obj[3:]])
+    for i in range(N_STARTS):
+        mujoco.mju_mulQuat(rel[i], qpos[i, obj[3:]], inv)
+    k = "xyz".index(axis)
+    rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)  # q and -q are one rotation: take w >= 0
+    off = np.delete(rel[:, 1:], k, axis=1)  # a turn about the axis has no other vector part
+    assert np.abs(off).max() < 1e-12
+    angles = 2 * np.arctan2(rel[:, 1 + k], rel[:, 0])
+    assert abs(angles.mean()) < 0.15 and abs(angles.std() - np.pi / np.sqrt(3)) < 0.06
+    np.testing.assert_array_equal(qpos[:, obj[:3]], np.tile(init_qpos[obj[:3]], (N_STARTS, 1)))
+    same = _starts(seed=4)[1]  # off: the thesis's start, untouched
+    np.testing.assert_array_equal(same[:, obj[3:]], np.tile(init_qpos[obj[3:]], (N_STARTS, 1)))
+    # after the Euler draw the turn is still about the world axis (on the left), re-derived with MuJoCo's own
+    _, both, _ = _starts(seed=5, randomize_orientation=True, start_turn_axis=axis)
+    rng = np.random.default_rng(5)
+    euler, turns = rng.uniform(-np.pi, np.pi, size=(N_STARTS, 3)), rng.uniform(-np.pi, np.pi, size=N_STARTS)
+    for i in range(0, N_STARTS, 97):
+        drawn, turn, expected = np.zeros(4), np.zeros(4), np.zeros(4)
+        mujoco.mju_euler2Quat(drawn, euler[i], "XYZ")
+        mujoco.mju_axisAngle2Quat(turn, np.eye(3)[k], turns[i])
+        mujoco.mju_mulQuat(expected, turn, drawn)
+        mujoco.mju_mulQuat(expected, expected.copy(), init_qpos[obj[3:]])
+        got = both[i, obj[3:]]
+        assert min(np.abs(got - expected).max(), np.abs(got + expected).max()) < 1e-9
+
+
 def test_position_noise_on_every_axis():
     """N(0, 0.005 m) per axis. Standard errors for N = 4000: mean 0.005/sqrt(N) = 7.9e-5 m (bound
     4e-4 m, 5 of them); std about 0.005/sqrt(2N) = 5.6e-5 m (bound 3e-4 m)."""
@@ -361,7 +396,8 @@ def test_reset_options_refuse_bad_values_naming_them():
     for bad, message in [({"initial_wrist": "left"}, "initial_wrist='left': use None, 'random' or a pair of angles (rad)"),
                          ({"initial_wrist": (0.1, 0.2, 0.3)}, "initial_wrist=(0.1, 0.2, 0.3): give two angles (rad) for (WRJ1, WRJ0)"),
                          ({"initial_wrist": (0.1,)}, "initial_wrist=(0.1,): give two angles (rad) for (WRJ1, WRJ0)"),
-                         ({"position_std": -0.01}, "position_std=-0.01 must be >= 0")]:
+                         ({"position_std": -0.01}, "position_std=-0.01 must be >= 0"),
+                         ({"start_turn_axis": "w"}, "start_turn_axis='w': one of 'x', 'y', 'z', or None (no turn)")]:
         with pytest.raises(ValueError) as err:
             ResetOptions(**bad)
         assert str(err.value) == message

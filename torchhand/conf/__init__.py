@@ -33,7 +33,7 @@ def task_config(cls) -> dict:
         >>> node["name"], node["total_frames"], node["options"]["max_steps"], node["options"]["weights"]["drop"]
         ('lift', 700000, 100, -10.0)
         >>> task_config(RotateTask)["train_options"]
-        {'goal_timeout': None, 'schedule': None}
+        {'goal_timeout': None, 'start_turn_axis': None, 'schedule': None}
     """
     options = dict(cls.env_defaults)
     for klass in reversed(cls.__mro__):

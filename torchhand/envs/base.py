@@ -23,6 +23,7 @@ def make_base_env(
     randomize_orientation: bool = False,
     position_std: float = 0.005,
     initial_wrist: tuple[float, float] | str | None = None,
+    start_turn_axis: str | None = None,
     max_steps: int = 100,
     device: str = "cpu",
 ) -> HandEnv:
@@ -51,6 +52,8 @@ def make_base_env(
         randomize_orientation: rotate the object's start by uniform [-pi, pi] Euler angles.
         position_std: see ``randomize_position``; thesis value 0.005 m.
         initial_wrist: wrist targets (rad) held from reset, ``"random"`` per episode, or ``None``.
+        start_turn_axis: turn the object's start about this world axis (``"x"``, ``"y"``, ``"z"``) by
+            a uniform angle in [-pi, pi] at every reset; ``None``: no turn (the thesis).
         max_steps: episode length (steps of 40 ms).
         device: torch device of the env's tensors; with ``backend="warp"`` also where the physics
             runs (``"cuda"``, or ``"cpu"``: Warp's CPU device, slow, for tests).
@@ -73,6 +76,7 @@ def make_base_env(
         randomize_orientation=randomize_orientation,
         position_std=position_std,
         initial_wrist=initial_wrist,
+        start_turn_axis=start_turn_axis,
     )
     if backend == "gym":
         if num_envs not in (None, 1):

@@ -16,6 +16,8 @@ import numpy as np
 from torchhand.envs.model import RESET_MIN_HEIGHT, HandModel, settle
 from torchhand.geometry import euler_xyz_to_quat, quat_mul_np
 
+_AXES = ("x", "y", "z")
+
 
 @dataclass(frozen=True)
 class ResetOptions:
@@ -29,14 +31,21 @@ class ResetOptions:
         initial_wrist: wrist targets (rad, ``(WRJ1, WRJ0)``) held at reset; ``None`` keeps the
             gymnasium-robotics rest control (range centres); ``"random"`` draws each uniformly in
             its control range at every reset (the stabilize task).
+        start_turn_axis: ``"x"``, ``"y"`` or ``"z"``: turn the object's start about that world
+            axis by an angle uniform in [-pi, pi] (after ``randomize_orientation``, if both); ``None``
+            (the thesis): no turn. Not in the thesis: a rotate training env's starts then cover every
+            heading about the task's axis, not only the one the hand holds the object in at reset.
     """
 
     randomize_position: bool = False
     randomize_orientation: bool = False
     position_std: float = 0.005
     initial_wrist: tuple[float, float] | str | None = None
+    start_turn_axis: str | None = None
 
     def __post_init__(self):
+        if self.start_turn_axis not in (None, *_AXES):
+            raise ValueError(f"start_turn_axis={self.start_turn_axis!r}: one of {', '.join(map(repr, _AXES))}, or None (no turn)")
         wrist = self.initial_wrist
         if isinstance(wrist, str):
             if wrist != "random":
@@ -51,8 +60,9 @@ def sample_starts(
     hand: HandModel, init_qpos: np.ndarray, options: ResetOptions, rng: np.random.Generator, k: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """``k`` episode starts, drawn at once: qpos [k, nq] before the settle and the rest control [k, nu]
-    (rad) held during it. Both backends draw their starts here, in this order: wrist, orientation,
-    position."""
+    (rad) held during it. Every backend draws its starts here, in this order: wrist, orientation,
+    the turn about ``start_turn_axis``, position (an option that is off draws nothing, so turning
+    one on leaves the others' draws as they were only up to it)."""
     qpos = np.tile(init_qpos, (k, 1))
     ctrl = np.tile(hand.ctrl_center, (k, 1))
     w = hand.wrist_index
@@ -66,6 +76,10 @@ def sample_starts(
     pos, quat = qpos[:, obj[:3]], qpos[:, obj[3:]]
     if options.randomize_orientation:
         quat = quat_mul_np(euler_xyz_to_quat(rng.uniform(-np.pi, np.pi, size=(k, 3))), quat)
+    if options.start_turn_axis is not None:  # a world-frame turn: multiplied on the left, about the object's centre
+        euler = np.zeros((k, 3))
+        euler[:, _AXES.index(options.start_turn_axis)] = rng.uniform(-np.pi, np.pi, size=k)
+        quat = quat_mul_np(euler_xyz_to_quat(euler), quat)
     if options.randomize_position:
         pos = pos + rng.normal(scale=options.position_std, size=(k, 3))
     qpos[:, obj[:3]] = pos

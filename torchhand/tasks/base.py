@@ -73,7 +73,8 @@ class Task(Transform):
     #: besides every ``weights.<term>``: rotate's goal range and tolerance (a goal curriculum)
     schedulable: ClassVar[tuple[str, ...]] = ()
     #: constructor keywords that set the training MDP only (``task.train_options`` in the configs,
-    #: never the evaluation env's): rotate's ``goal_timeout``
+    #: never the evaluation env's): rotate's ``goal_timeout``; a base-env option of
+    #: ``env_defaults`` may be one too (rotate's ``start_turn_axis``)
     train_only_options: ClassVar[tuple[str, ...]] = ()
     #: the goal-dependent terms a task recomputes for another goal (``goal_terms``, hindsight
     #: relabelling: ``algo.her``); empty: the task does not support relabelling

@@ -66,6 +66,10 @@ class RotateTask(Task):
     training setting: a hand that holds the object still stops filling the batch with 1000-step
     episodes of nothing, and the next start is fresh. ``recipes.train`` gives it to the training env
     only (``task.train_options``); evaluation keeps the thesis's 1000-step episodes.
+    ``start_turn_axis`` (a base-env option, also training only; ``None`` by default) turns each
+    training episode's start about a world axis by a uniform angle (``task.train_options.start_turn_axis=z``
+    with ``axis=z``): the goals are drawn relative to the start, so this varies the headings the
+    hand meets the object in, not the turns it is asked for.
 
     Terms: ``key_orientation`` (count), ``goal`` (0/1), ``drop``, ``progress`` (rad), ``turn_rate``,
     ``spin``, ``tilt`` (rad/s), ``off_axis`` (rad), ``action_rate``, ``pose`` (rad^2). Metric: :data:`~torchhand.keys.N_GOALS`.
@@ -88,13 +92,13 @@ class RotateTask(Task):
     default_weights = {"key_orientation": 1.0, "goal": 20.0, "drop": -10.0, "progress": 0.0,
                        "turn_rate": 0.0, "spin": 0.0, "tilt": 0.0, "off_axis": 0.0, "action_rate": 0.0, "pose": 0.0}
     schedulable = ("max_turn", "tolerance")
-    train_only_options = ("goal_timeout",)
+    train_only_options = ("goal_timeout", "start_turn_axis")
     #: the terms that depend on the goal and that :meth:`goal_terms` recomputes for another one
     #: (hindsight relabelling); ``key_orientation`` depends on the keys drawn with the goal too,
     #: which no later state tells, so relabelling needs its weight at 0
     relabel_terms = ("goal", "progress", "turn_rate", "off_axis")
     unrelabelled_terms = ("key_orientation",)
-    env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000}
+    env_defaults = {"randomize_orientation": False, "randomize_position": False, "max_steps": 1000, "start_turn_axis": None}
 
     def __init__(
         self,
@@ -113,7 +117,7 @@ class RotateTask(Task):
     ):
         super().__init__(hand, **kwargs)
         if axis not in AXES:
-            raise ValueError(f"unknown rotation axis {axis!r}; choose one of: {', '.join(map(repr, AXES))}")
+            raise ValueError(f"axis={axis!r}: unknown rotation axis {axis!r}; choose one of: {', '.join(map(repr, AXES))}")
         if not 0 < key_spacing <= math.pi:
             raise ValueError(f"key_spacing={key_spacing} rad must be in (0, pi]")
         _check_goal_range(min_turn, max_turn, tolerance)

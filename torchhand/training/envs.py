@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import re
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import CatTensors, ClipTransform, VecNormV2
 
 from torchhand import keys
 from torchhand.envs.base import HandEnv
+from torchhand.errors import UserError
 from torchhand.make import make_env
 from torchhand.training.representation import FM_CRITICS, FMSettings, fm_settings
 from torchhand.transforms import ForwardModelEncoding, StableVecNorm, state_layout_of
@@ -101,24 +103,27 @@ class EnvSettings:
         elif num_envs is None:
             num_envs = self.num_envs
         num_envs = num_envs if num_envs and num_envs > 1 else None
-        env = make_env(
-            self.task,
-            object or self.object,
-            synergy=self.synergy,
-            num_synergies=self.num_synergies,
-            control=self.control,
-            max_delta=self.max_delta,
-            backend=self.backend,
-            touch=self.touch,
-            prev_action=bool(self.prev_action),
-            joint_history=int(self.joint_history),
-            num_envs=num_envs,
-            num_threads=self.num_threads,
-            device=self.device,  # the warp backend's physics device (conf/env/warp_gpu.yaml)
-            seed=seed,
-            fm=self.fm,
-            **options,
-        )
+        try:
+            env = make_env(
+                self.task,
+                object or self.object,
+                synergy=self.synergy,
+                num_synergies=self.num_synergies,
+                control=self.control,
+                max_delta=self.max_delta,
+                backend=self.backend,
+                touch=self.touch,
+                prev_action=bool(self.prev_action),
+                joint_history=int(self.joint_history),
+                num_envs=num_envs,
+                num_threads=self.num_threads,
+                device=self.device,  # the warp backend's physics device (conf/env/warp_gpu.yaml)
+                seed=seed,
+                fm=self.fm,
+                **options,
+            )
+        except (ValueError, TypeError) as err:  # a value of the config that make_env refuses
+            raise self._config_error(err, training) from None
         if self.obs_norm:
             # Running mean/std of the state, floored at 0.01 and clipped to +-10 (as SB3's VecNormalize):
             # touch sensors are zero most of the time, and a first contact must not blow up the input.
@@ -137,6 +142,34 @@ class EnvSettings:
             env.append_transform(CatTensors(in_keys=[keys.LATENT, keys.STATE], out_key=keys.LATENT_STATE, del_keys=False))
         return env
 
+    def _config_error(self, err: Exception, training: bool) -> Exception:
+        """``make_env``'s refusal of a value this config gave, as a :class:`~torchhand.errors.UserError`
+        that names the config key (``task.options.<name>``, ``task.train_options.<name>`` or
+        ``env.<name>``): its messages start ``<name>=<value>:``. Any other error is returned as it
+        was: one that names no option of the config is a bug, and keeps its traceback.
+
+        Examples:
+            >>> s = EnvSettings("rotate", "cube", options={"axis": "z"}, train_options={"goal_timeout": -3})
+            >>> print(s._config_error(ValueError("goal_timeout=-3: a positive number of steps"), training=True))
+            task.train_options.goal_timeout=-3: a positive number of steps
+            >>> type(s._config_error(ValueError("math domain error"), training=True)).__name__
+            'ValueError'
+        """
+        message = str(err)
+        if message.startswith("make_env("):  # unknown options: make_env's message lists every option there is
+            return UserError(f"task.options: {message}")
+        match = _OPTION_MESSAGE.match(message)
+        name = match and match.group(1)
+        if training and name in self.train_options:
+            key = f"task.train_options.{name}"
+        elif name in self.options:
+            key = f"task.options.{name}"
+        elif name in _ENV_KEYS:
+            key = f"env.{name}"
+        else:
+            return err
+        return UserError(f"{key}{message[len(name):]}")
+
     def eval_hands(self, episodes: int | None) -> int:
         """Hands an evaluation of ``episodes`` episodes steps at once: at most :attr:`num_envs`, and
         1 (one unbatched hand) for the gym backend or where no episode count is given.
@@ -152,6 +185,13 @@ class EnvSettings:
     def replace(self, **changes) -> EnvSettings:
         """A copy with ``changes`` (e.g. another object or batch size)."""
         return replace(self, **changes)
+
+
+#: a refusal that names the option it refused: ``name=value: why``
+_OPTION_MESSAGE = re.compile(r"([A-Za-z_]\w*)=")
+#: the settings that come from the ``env`` group under the same names
+_ENV_KEYS = frozenset(f.name for f in fields(EnvSettings)) - {"task", "object", "synergy", "num_synergies", "options",
+                                                              "train_options", "fm", "fm_latent_state"}
 
 
 def env_settings(cfg: DictConfig) -> EnvSettings:
