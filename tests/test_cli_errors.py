@@ -88,6 +88,8 @@ BAD_INPUT = [
     ("train", ["task=rotate", "task.options.axis=w"], "task.options.axis='w'", "unknown rotation axis"),
     ("train", ["task=lift", "+task.options.position_std=-1"], "task.options.position_std=-1", "must be >= 0"),
     ("train", ["task=lift", "+task.options.axis=z"], "task.options", "unknown option(s) ['axis']"),
+    ("train", ["task=lift", "+task.options.weights.speed=1"], "task.options.weights.speed=1", "unknown reward terms ['speed']"),
+    ("train", ["task=lift", "task.options.weights.drop=abc"], "task.options.weights.drop='abc'", "a reward weight is a finite number"),
     ("evaluate", ["checkpoint=does/not/exist.pt"], "checkpoint=does/not/exist.pt", "no checkpoint at"),
     ("evaluate", ["checkpoint=zoo:nope"], "checkpoint=zoo:nope", "no zoo policy 'nope'"),
     ("evaluate", ["checkpoint={random}"], "checkpoint=", "not a torch checkpoint"),

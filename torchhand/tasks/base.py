@@ -8,6 +8,8 @@ when the object drops, and writes its metric. Every term is also written unweigh
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import ClassVar
 
 import torch
@@ -95,12 +97,14 @@ class Task(Transform):
 
     def __init__(self, hand: HandModel, *, weights: dict[str, float] | None = None, drop_threshold: float | None = None):
         super().__init__(in_keys=[keys.OBJECT_POSE, keys.TOUCH], out_keys=[keys.REWARD])
-        unknown = set(weights or {}) - set(self.default_weights)
-        if unknown:
-            raise ValueError(
-                f"{type(self).__name__}: unknown reward terms {sorted(unknown)}; "
-                f"the terms are {sorted(self.default_weights)}"
-            )
+        for name, weight in (weights or {}).items():  # each message starts weights.<term>=<value>: the key to fix
+            if name not in self.default_weights:
+                raise ValueError(
+                    f"weights.{name}={weight!r}: {type(self).__name__}: unknown reward terms {[name]}; "
+                    f"the terms are {sorted(self.default_weights)}"
+                )
+            if isinstance(weight, bool) or not isinstance(weight, numbers.Real) or not math.isfinite(weight):
+                raise ValueError(f"weights.{name}={weight!r}: a reward weight is a finite number, e.g. weights.{name}=1.0")
         self.hand = hand
         self.weights = {**self.default_weights, **(weights or {})}
         self.rest_height = hand.rest_height

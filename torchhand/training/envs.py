@@ -159,7 +159,7 @@ class EnvSettings:
         if message.startswith("make_env("):  # unknown options: make_env's message lists every option there is
             return UserError(f"task.options: {message}")
         match = _OPTION_MESSAGE.match(message)
-        name = match and match.group(1)
+        name = match and match.group(1)  # the option (``weights`` of ``weights.drop=...``)
         if training and name in self.train_options:
             key = f"task.train_options.{name}"
         elif name in self.options:
@@ -188,7 +188,7 @@ class EnvSettings:
 
 
 #: a refusal that names the option it refused: ``name=value: why``
-_OPTION_MESSAGE = re.compile(r"([A-Za-z_]\w*)=")
+_OPTION_MESSAGE = re.compile(r"([A-Za-z_]\w*)(\.\w+)*=")
 #: the settings that come from the ``env`` group under the same names
 _ENV_KEYS = frozenset(f.name for f in fields(EnvSettings)) - {"task", "object", "synergy", "num_synergies", "options",
                                                               "train_options", "fm", "fm_latent_state"}
