@@ -15,12 +15,13 @@ from torchhand.errors import UserError
 from torchhand.geometry import quat_angle, quat_conj, quat_mul, twist_angle
 from torchhand.training.agents import make_agent
 from torchhand.training.envs import env_from_cfg, policy_keys
-from torchhand.training.her import GoalRelabel, HandHERReplayBuffer, mark_segments
+from torchhand.training.her import GoalRelabel, HandHERReplayBuffer
 from torchhand.transforms import state_layout_of
 
 from conftest import ROOT, train_here
 
-WEIGHTS = {"key_orientation": 0.0, "goal": 20.0, "progress": 3.0, "turn_rate": 0.5, "spin": 0.25, "drop": -10.0}
+WEIGHTS = {"key_orientation": 0.0, "goal": 20.0, "progress": 3.0, "turn_rate": 0.5, "spin": 0.25, "drop": -10.0,
+           "off_axis": -2.0}
 HANDS, T = 2, 12
 
 
@@ -46,7 +47,7 @@ def _buffer(env, strategy="future", size=4096, ratio=1.0):
 
 
 def _fill(rb, relabel, batch):
-    mark_segments(batch)
+    relabel.mark(batch)
     kept = [keys.STATE, ("next", keys.STATE), ("next", keys.REWARD), keys.ACTION, *relabel.stored_keys(),
             *[("next", *keys.reward_term(name)) for name in WEIGHTS]]
     flat = batch.select(*kept).reshape(-1)
@@ -82,7 +83,18 @@ def test_a_relabelled_goal_is_one_the_same_hand_reached_in_the_same_episode(stra
     assert len({int(hand[r]) for r in rows}) == HANDS  # both hands were sampled, so the check saw both
 
 
-def _by_hand(relabel, td):
+def _off_axis(q1, g, dropped):
+    """How far ``q1`` is off the goal's axis (z): the angle of the rotation still to do once its
+    turn about z is taken out (its twist ``(w, 0, 0, z)`` normalized); 0 on a drop."""
+    rest = quat_mul(g, quat_conj(q1))
+    twist = torch.zeros_like(rest)
+    twist[..., 0], twist[..., 3] = rest[..., 0], rest[..., 3]
+    twist = twist / twist.norm(dim=-1, keepdim=True)
+    swing = quat_mul(rest, quat_conj(twist))
+    return torch.where(dropped, 0.0, 2 * torch.acos(swing[..., 0].abs().clamp(max=1.0)))
+
+
+def _by_hand(relabel, td, off_axis_weight=WEIGHTS["off_axis"]):
     """The rotate reward of each row for the row's goal, from the formulas of docs/tasks.md: the
     stored goal-free terms at their weights, plus the goal terms computed here."""
     q0, q1, g = td[keys.OBJECT_POSE][..., 3:], td["next", keys.OBJECT_POSE][..., 3:], td[keys.GOAL_QUAT]
@@ -94,7 +106,7 @@ def _by_hand(relabel, td):
     toward = torch.sign(twist_angle(quat_mul(g, quat_conj(q0)), "z"))
     turn_rate = (toward * turn).clamp(-1.0, 1.0)
     rest = sum(WEIGHTS[k] * td.get(("next", *keys.reward_term(k))).squeeze(-1) for k in ("spin", "drop"))
-    return rest + 20.0 * goal + 3.0 * progress + 0.5 * turn_rate
+    return rest + 20.0 * goal + 3.0 * progress + 0.5 * turn_rate + off_axis_weight * _off_axis(q1, g, dropped)
 
 
 def test_relabelled_rewards_are_the_tasks_reward_for_the_new_goal_and_the_rest_keep_theirs():
@@ -111,6 +123,20 @@ def test_relabelled_rewards_are_the_tasks_reward_for_the_new_goal_and_the_rest_k
     torch.testing.assert_close(sample["next", keys.REWARD][n:], stored)
     assert sample.get(("next", *keys.reward_term("goal")))[:n].sum() == 0  # the stored terms stay the env's ...
     assert (_by_hand(relabel, sample[:n]) > 15).any()  # ... while some relabelled goals were reached at once
+    assert (_off_axis(sample["next", keys.OBJECT_POSE][:n, 3:], sample[keys.GOAL_QUAT][:n], sample["next", keys.DROPPED][:n, 0])
+            > 0.01).any()  # and off_axis counted in them
+
+
+def test_a_weight_changed_by_a_schedule_after_storing_relabels_at_the_weight_the_step_was_paid_at():
+    """The stored reward holds ``off_axis`` at the weight of its time: a schedule that moves the
+    weight before the row is sampled must not make the relabelled reward mix the two."""
+    env = _env()
+    rb, relabel = _buffer(env, ratio=1.0)
+    _fill(rb, relabel, _batch(env))
+    relabel.task.weights["off_axis"] = -7.0  # as TaskSchedule's ramp would set it, after the batch was stored
+    torch.manual_seed(2)
+    sample = rb.sample()
+    torch.testing.assert_close(sample["next", keys.REWARD].squeeze(-1), _by_hand(relabel, sample), atol=1e-4, rtol=1e-4)
 
 
 @pytest.mark.parametrize("goal_obs", ["absolute", "relative", "both"])

@@ -46,6 +46,7 @@ JOINT_POS_HISTORY = "joint_pos_history"  # [24 k] joint angles of the last k ste
 # Hindsight relabelling (torchhand.training.her).
 ACHIEVED_GOAL = "achieved_goal"  # [4] the object's orientation after the step: the goal it achieved
 SEGMENT_END = "segment_end"  # [1] bool: an episode end, or the last step of a hand's collector batch (HER's boundaries)
+RELABEL_WEIGHTS = "relabel_weights"  # [k] the weights of the task's k relabelled terms when the step was collected
 
 # The forward model (torchhand.models.forward_model).
 LATENT = "latent"  # [d] the encoder's tanh bottleneck: what the policy sees with fm=on

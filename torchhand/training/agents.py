@@ -45,7 +45,7 @@ from torchhand.training.algo_config import (  # agent_kind and the configs: re-e
     loss_option,
 )
 from torchhand.training.health import UpdateGuard
-from torchhand.training.her import GoalRelabel, HandHERReplayBuffer, her_buffer_size, mark_segments
+from torchhand.training.her import GoalRelabel, HandHERReplayBuffer, her_buffer_size
 
 
 def _loss_terms(loss_td: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -366,7 +366,7 @@ class SACAgent:
         (the thesis's 10,000 against the reference's 25,600), and a resumed run must not wait again.
         """
         if self.relabel is not None:
-            mark_segments(batch)  # before flattening: where each hand's row ends
+            self.relabel.mark(batch)  # before flattening: where each hand's row ends, and today's goal-term weights
         self.buffer.extend(batch.select(*self._keys).reshape(-1))
         seen = len(self.buffer) if frames is None else frames
         if seen < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:

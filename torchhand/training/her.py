@@ -22,6 +22,11 @@ for a state vector that holds the goal (docs/algorithms.md has the upstream fixe
    :meth:`GoalRelabel.rebuild_state` writes the new goal's entries into ``state`` at t and t+1
    with the env's current normalization.
 
+5. **A weight on a schedule changes under the buffer.** The stored reward was paid at the weights
+   of its time; recomputing the goal terms at today's weights would mix two sets (a ramped
+   ``off_axis``). :meth:`GoalRelabel.mark` stores each step's weights of the relabelled terms
+   (``("next", "relabel_weights")``), and :meth:`GoalRelabel.reward` uses those.
+
 A wrap of the storage cannot split a segment: the buffer's size is a whole number of collector
 batches (:func:`her_buffer_size`), so every write ends on a boundary.
 """
@@ -133,24 +138,39 @@ class GoalRelabel:
         self.norm = next((t for t in found if isinstance(t, VecNormV2) and keys.STATE in t.in_keys), None)
         self.clip = next((t for t in found if isinstance(t, ClipTransform) and keys.STATE in t.in_keys), None)
 
+    def mark(self, batch: TensorDictBase) -> TensorDictBase:
+        """Prepare a collector batch ``[*hands, T]`` for the buffer: :func:`mark_segments`, and the
+        weights the task's relabelled terms have now, when the batch was collected (a training
+        schedule may change them before the rows are sampled), as ``("next", "relabel_weights")``."""
+        mark_segments(batch)
+        reward = batch.get(("next", keys.REWARD))
+        now = torch.tensor([float(self.task.weights[name]) for name in self.task.relabel_terms], dtype=reward.dtype,
+                           device=reward.device)
+        batch.set(("next", keys.RELABEL_WEIGHTS), now.expand(*batch.shape, now.numel()).clone())
+        return batch
+
     def stored_keys(self) -> list:
         """What the replay buffer must keep besides what the loss reads."""
         out = [keys.GOAL_QUAT, keys.OBJECT_POSE, ("next", keys.GOAL_QUAT), ("next", keys.OBJECT_POSE),
-               ("next", keys.DROPPED), ("next", keys.SEGMENT_END), ("next", keys.ACHIEVED_GOAL)]
+               ("next", keys.DROPPED), ("next", keys.SEGMENT_END), ("next", keys.ACHIEVED_GOAL),
+               ("next", keys.RELABEL_WEIGHTS)]
         out += [("next", keys.SIM_RESET)]
         out += [("next", *keys.reward_term(name)) for name in self.task.relabel_terms]
         return out
 
     def reward(self, td: TensorDictBase) -> torch.Tensor:
         """The stored reward with the goal terms recomputed for ``td``'s (relabelled) goal at the
-        task's current weights: ``r - sum w_k term_k(old goal) + sum w_k term_k(new goal)``."""
+        weights they had when the step was collected (:meth:`mark`; the task's current ones for rows
+        stored without them): ``r - sum w_k term_k(old goal) + sum w_k term_k(new goal)``."""
         dropped = td.get(("next", keys.DROPPED)).bool()
         moved = dropped | td.get(("next", keys.SIM_RESET), torch.zeros_like(dropped)).bool()
         new = self.task.goal_terms(td.get(keys.OBJECT_POSE)[..., 3:], td.get(("next", keys.OBJECT_POSE))[..., 3:],
                                    td.get(keys.GOAL_QUAT), dropped=dropped, moved=moved)
         reward = td.get(("next", keys.REWARD))
-        for name, value in new.items():
-            reward = reward + self.task.weights[name] * (value - td.get(("next", *keys.reward_term(name))))
+        then = td.get(("next", keys.RELABEL_WEIGHTS), None)
+        for k, name in enumerate(self.task.relabel_terms):
+            weight = self.task.weights[name] if then is None else then[..., k : k + 1]
+            reward = reward + weight * (new[name] - td.get(("next", *keys.reward_term(name))))
         return reward.to(td.get(("next", keys.REWARD)).dtype)
 
     def goal_entries(self, object_quat: torch.Tensor, goal: torch.Tensor) -> dict[str, torch.Tensor]:
