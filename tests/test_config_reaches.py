@@ -25,7 +25,14 @@ from torchrl.envs import StepCounter
 from torchhand import keys
 from torchhand.tasks.base import Task
 from torchhand.training.envs import env_from_cfg, obs_norm_of
-from torchhand.transforms import DEFAULT_FM, DeltaActionClip, ForwardModelEncoding, StateConcat, SynergyProjection
+from torchhand.transforms import (
+    DEFAULT_FM,
+    DeltaActionClip,
+    ForwardModelEncoding,
+    StateConcat,
+    StateSelect,
+    SynergyProjection,
+)
 from torchhand.transforms.walk import transforms_of
 
 from conftest import ALL_TASKS, ROOT
@@ -109,6 +116,7 @@ REACHES: dict[str, Reach | NotEnv] = {
     "env.num_envs": Reach(3, lambda env: env.batch_size.numel()),
     "env.num_threads": Reach(lambda default, _: default + 1, lambda env: env.base_env.num_threads),
     "env.prev_action": Reach(True, lambda env: keys.APPLIED_ACTION in _one(env, StateConcat).in_keys),
+    "env.actor_obs": Reach(["touch", "joint_pos"], lambda env: getattr(_one(env, StateSelect), "entries", None)),
     "env.joint_history": Reach(3, lambda env: env.observation_spec[keys.JOINT_POS_HISTORY].shape[-1] // 24
                                if keys.JOINT_POS_HISTORY in _one(env, StateConcat).in_keys else 1),
     "env.obs_norm": Reach(lambda default, _: not default, lambda env: obs_norm_of(env) is not None),
@@ -135,6 +143,7 @@ REACHES: dict[str, Reach | NotEnv] = {
     "task.options.shake_std": Reach(0.2, lambda env: _task(env).shake_std),
     # the training env's only (env_from_cfg(training=True)); test_rotate_terms checks evaluation never sees it
     "task.train_options.goal_timeout": Reach(150, lambda env: _task(env).goal_timeout),
+    "task.train_options.start_turn_axis": Reach("z", lambda env: env.reset_options.start_turn_axis),
     "task.train_options.schedule": NotEnv("the training loop's TaskSchedule hook ramps the training env's task "
                                           "(test_rotate_curriculum trains with one)"),
     "synergy.name": Reach("full18", lambda env: _one(env, SynergyProjection).synergy.name, group=True),

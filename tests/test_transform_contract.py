@@ -41,6 +41,7 @@ from torchhand.transforms import (
     GoalRelative,
     StableVecNorm,
     StateConcat,
+    StateSelect,
     SynergyProjection,
 )
 
@@ -64,6 +65,8 @@ CASES = {
     "StateConcat": ((), _state),
     "GoalRelative": ((lambda hand: TASKS["rotate"](hand),), lambda hand: GoalRelative("z")),
     "StableVecNorm": ((_state,), lambda hand: StableVecNorm(in_keys=[keys.STATE], eps=1e-2)),
+    "StateSelect": ((_state,), lambda hand: StateSelect([("touch", 92), ("touch_prev", 92), ("object_pose", 7), ("object_vel", 6),
+                                                         ("joint_pos", 24), ("joint_vel", 24)], ["joint_pos", "touch"])),
     "ForwardModelEncoding": ((_state,), lambda hand: ForwardModelEncoding("default")),
     "SynergyProjection": ((), lambda hand: SynergyProjection("adhoc", hand=hand)),
     "DeltaActionClip": ((lambda hand: SynergyProjection("adhoc", hand=hand),), lambda hand: DeltaActionClip(0.1)),
@@ -73,7 +76,7 @@ CASES = {
        for name, cls in TASKS.items()},
 }
 #: observation transforms whose output is a function of the stored step: checked from a replay buffer
-FROM_STORAGE = {"StateConcat": keys.STATE, "GoalRelative": keys.GOAL_ERROR}
+FROM_STORAGE = {"StateConcat": keys.STATE, "GoalRelative": keys.GOAL_ERROR, "StateSelect": keys.ACTOR_STATE}
 
 
 def _transforms(name, hand):

@@ -27,7 +27,7 @@ ZOO_PREFIX = "zoo:"
 #: where the shipped policies lie: ``torchhand/models/zoo/<name>.pt`` with ``metrics.json``
 ZOO_DIR = Path(str(resources.files("torchhand.models"))) / "zoo"
 #: what must agree between a checkpoint and the env it is loaded into
-LAYOUT_FIELDS = ("task", "action_dim", "obs_key", "obs_layout", "fm", "fm_mode")
+LAYOUT_FIELDS = ("task", "action_dim", "obs_key", "obs_layout", "fm", "fm_mode", "actor_obs")
 
 
 def save_checkpoint(path: str | Path, payload: dict) -> Path:

@@ -37,6 +37,7 @@ TASK_STATE = "task_state"  # nested: (TASK_STATE, <name>) -> the episode state a
 
 # Written by transforms (torchhand.transforms).
 STATE = "state"  # concatenated policy input (StateConcat)
+ACTOR_STATE = "actor_state"  # the entries of state the actor alone reads (StateSelect; env.actor_obs): an asymmetric actor-critic
 TOUCH_PREV = "touch_prev"  # touch one step back (StateConcat)
 CTRL_TARGET = "ctrl_target"  # the targets DeltaActionClip integrates (its inner action units)
 SYNERGY_POS = "synergy_pos"  # actuator positions expressed in synergy coordinates (SynergyProjection)

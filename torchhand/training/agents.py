@@ -456,8 +456,9 @@ def make_agent(cfg: DictConfig | AlgoConfig, env, obs_key: str, critic_key: str 
     extra = {}
     if getattr(algo, "her", None):  # the off-policy settings only (algo_config refuses it for PPO)
         if obs_key != keys.STATE or critic_key != keys.STATE or representation is not None:
-            raise UserError(f"algo.her with fm=on: the networks read {obs_key!r}, whose goal part relabelling does not "
-                            f"rebuild (it rebuilds 'state'); train with fm=off, or algo.her=null")
+            what = "env.actor_obs" if obs_key == keys.ACTOR_STATE else "fm=on"
+            raise UserError(f"algo.her with {what}: the networks read {obs_key!r}, whose goal part relabelling does not "
+                            f"rebuild (it rebuilds 'state'); train with fm=off and env.actor_obs=null, or algo.her=null")
         extra["relabel"] = GoalRelabel(env)
     return AGENTS[kind](algo, env.action_spec, obs_key, width(obs_key), critic_key, width(critic_key),
                         representation=representation, **extra)

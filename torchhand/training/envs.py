@@ -14,7 +14,8 @@ from torchhand.envs.base import HandEnv
 from torchhand.errors import UserError
 from torchhand.make import make_env
 from torchhand.training.representation import FM_CRITICS, FMSettings, fm_settings
-from torchhand.transforms import ForwardModelEncoding, StableVecNorm, state_layout_of
+from torchhand.transforms import ForwardModelEncoding, StableVecNorm, StateSelect, state_layout_of
+from torchhand.transforms.walk import transforms_of
 
 OBS_CLIP = 10.0
 #: the warnings torchhand silences, as message patterns. TorchRL warns at first use that VecNormV2
@@ -39,12 +40,22 @@ def fm_source(cfg: DictConfig | FMSettings) -> str | None:
     return fm_settings(cfg).source
 
 
-def policy_keys(cfg: DictConfig | FMSettings) -> tuple[str, str]:
+def policy_keys(cfg: DictConfig | FMSettings, settings: EnvSettings | None = None) -> tuple[str, str]:
     """(actor input, critic input): ``state`` for both, or with ``fm=on`` the code (``latent``, or
     ``latent_state`` for ``fm.inputs=latent+state``) for the actor and, for the critic, the state or
-    the actor's input (``fm.critic``; thesis Figure 3.2 and its future-work idea). ``cfg``: a run's
-    config or its :class:`~torchhand.training.representation.FMSettings`."""
-    return fm_settings(cfg).policy_keys
+    the actor's input (``fm.critic``; thesis Figure 3.2 and its future-work idea); with
+    ``env.actor_obs`` (an asymmetric actor-critic) ``actor_state`` for the actor and the whole
+    ``state`` for the critic. ``cfg``: a run's config (its ``env`` group read too) or its
+    :class:`~torchhand.training.representation.FMSettings` with the run's ``settings``."""
+    fm = fm_settings(cfg)
+    if settings is None and isinstance(cfg, DictConfig) and "env" in cfg:
+        settings = env_settings(cfg)
+    if settings is None or settings.actor_obs is None:
+        return fm.policy_keys
+    if fm.enabled:
+        raise UserError(f"env.actor_obs={list(settings.actor_obs)} with fm=on: the actor reads the forward model's code "
+                        f"there; choose one (fm=off with env.actor_obs, or env.actor_obs=null with fm=on)")
+    return keys.ACTOR_STATE, keys.STATE
 
 
 @dataclass(frozen=True)
@@ -83,6 +94,9 @@ class EnvSettings:
     train_options: dict = field(default_factory=dict)
     fm: str | None = None
     fm_latent_state: bool = False
+    #: the entries of ``state`` the actor alone reads (``actor_state``; the critic keeps the whole
+    #: state); ``None``: actor and critic read the same input
+    actor_obs: tuple[str, ...] | None = None
 
     def make(self, *, object: str | None = None, seed: int | None = None, batched: bool = True,
              num_envs: int | None = None, training: bool = False) -> HandEnv:
@@ -137,6 +151,11 @@ class EnvSettings:
             env.append_transform(StableVecNorm(in_keys=[keys.STATE], decay=self.obs_norm_decay, eps=1e-2,
                                                reduce_batch_dims=True))
             env.append_transform(ClipTransform(in_keys=[keys.STATE], low=-OBS_CLIP, high=OBS_CLIP))
+        if self.actor_obs is not None:  # after the normalization: the actor's entries on the critic's scale
+            try:
+                env.append_transform(StateSelect(state_layout_of(env), self.actor_obs))
+            except ValueError as err:
+                raise self._config_error(err, training) from None
         if self.fm is not None and self.fm_latent_state:
             # last: the state beside the frozen code is the one the networks would otherwise see (normalized)
             env.append_transform(CatTensors(in_keys=[keys.LATENT, keys.STATE], out_key=keys.LATENT_STATE, del_keys=False))
@@ -226,7 +245,15 @@ def env_settings(cfg: DictConfig) -> EnvSettings:
         train_options=train_options,
         fm=fm,
         fm_latent_state=fm is not None and fm_group.inputs == "latent+state",
+        actor_obs=_entries(env.get("actor_obs")),
     )
+
+
+def _entries(value) -> tuple[str, ...] | None:
+    """``env.actor_obs`` as a tuple of names (one name given alone too), or ``None``."""
+    if value is None:
+        return None
+    return (str(value),) if isinstance(value, str) else tuple(str(e) for e in value)
 
 
 def env_from_cfg(
@@ -266,7 +293,10 @@ def layout(env: HandEnv, task: str, representation=None) -> dict:
         "obs_key": obs_key,
         "obs_layout": [[k, w] for k, w in state_layout_of(env)],
         "fm": fm_id,
+        "actor_obs": next((list(t.entries) for t in transforms_of(env) if isinstance(t, StateSelect)), None),
     }
+    if keys.ACTOR_STATE in env.observation_spec.keys():
+        out["obs_key"] = keys.ACTOR_STATE
     if representation is not None:
         out["fm_mode"] = representation.mode
     return out

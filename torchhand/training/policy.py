@@ -87,7 +87,7 @@ def load_policy(
     env = env_from_cfg(settings, object=object or cfg.object.name, seed=seed, batched=batched, num_envs=num_envs)
     representation = make_representation(fm, env)
     check_compatible(payload["meta"], layout(env, cfg.task.name, representation))
-    agent = make_agent(cfg, env, *policy_keys(fm), representation=representation)
+    agent = make_agent(cfg, env, *policy_keys(fm, settings), representation=representation)
     load_policy_into(payload, agent, env, with_optimizers=False)
     norm = obs_norm_of(env)
     if norm is not None:

@@ -258,7 +258,7 @@ def train(cfg: DictConfig, *, on_eval=None) -> dict:
     # A resumed run starts fresh episodes, seeded apart from the ones already played.
     env = env_from_cfg(settings, seed=rs.seed + frames, training=True)  # (tests patch this name)
     representation = make_representation(fm, env)  # fm.mode finetune/auxiliary/self_predictive
-    agent = make_agent(algo, env, *policy_keys(fm), representation=representation)
+    agent = make_agent(algo, env, *policy_keys(fm, settings), representation=representation)
     current = layout(env, task, representation)
     if payload:
         check_compatible(payload["meta"], current)

@@ -3,6 +3,7 @@ max_delta: 0.1
 touch: continuous                  # continuous, boolean or log
 prev_action: false                 # the last step's 20 targets in the state (applied_action)
 joint_history: 1                   # steps of joint angles in the state (1: now, eq. 3.3; 3: HORA's)
+actor_obs: null                    # entries of the state the actor alone reads (the critic: all of it), e.g. [touch,touch_prev,joint_pos,joint_vel,goal_quat]
 backend: native                    # native (batched MuJoCo rollout) or gym (gymnasium-robotics)
 num_envs: 32                       # hands stepped together by the native backend (gym: 1)
 num_threads: null                  # rollout threads; null = one per core
