@@ -90,6 +90,26 @@ def test_touch_modes(touch):
     torch.testing.assert_close(other["next", keys.TOUCH], expected, atol=1e-5, rtol=1e-5)
 
 
+@pytest.mark.parametrize("backend", ["native", "gym"])
+def test_boolean_touch_at_a_threshold_is_the_reading_above_it(backend):
+    """``touch_threshold``: a boolean sensor reads 1 above the threshold, not above 0; taken at the
+    median of the positive readings, so that it turns about half of the contacts off."""
+    push = lambda td: td.set("action", torch.ones(20))  # noqa: E731
+    raw = make_base_env("cube", seed=0, backend=backend).rollout(10, policy=push)["next", keys.TOUCH]
+    threshold = float(raw[raw > 0].median())
+    got = make_base_env("cube", seed=0, backend=backend, touch="boolean", touch_threshold=threshold).rollout(10, policy=push)
+    expected = (raw > threshold).float()
+    assert 0 < expected.sum() < (raw > 0).sum()  # the threshold turned some contacts off, not all
+    torch.testing.assert_close(got["next", keys.TOUCH], expected)
+
+
+def test_a_touch_threshold_is_a_reading_for_boolean_touch_only():
+    with pytest.raises(ValueError, match=r"touch_threshold=-0.1: a reading >= 0"):
+        make_base_env("cube", touch="boolean", touch_threshold=-0.1)
+    with pytest.raises(ValueError, match=r"touch_threshold=0.01 binarizes touch: use it with touch='boolean'"):
+        make_base_env("cube", touch_threshold=0.01)
+
+
 def test_unknown_names_list_the_choices():
     with pytest.raises(ValueError, match="unknown object 'ball'.*'cube', 'egg', 'pen'"):
         make_base_env("ball")

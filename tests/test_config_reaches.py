@@ -116,6 +116,7 @@ REACHES: dict[str, Reach | NotEnv] = {
     "env.num_envs": Reach(3, lambda env: env.batch_size.numel()),
     "env.num_threads": Reach(lambda default, _: default + 1, lambda env: env.base_env.num_threads),
     "env.prev_action": Reach(True, lambda env: keys.APPLIED_ACTION in _one(env, StateConcat).in_keys),
+    "env.touch_threshold": Reach(0.01, lambda env: env.base_env.touch_threshold, context=("env.touch=boolean",)),
     "env.actor_obs": Reach(["touch", "joint_pos"], lambda env: getattr(_one(env, StateSelect), "entries", None)),
     "env.joint_history": Reach(3, lambda env: env.observation_spec[keys.JOINT_POS_HISTORY].shape[-1] // 24
                                if keys.JOINT_POS_HISTORY in _one(env, StateConcat).in_keys else 1),

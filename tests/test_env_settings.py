@@ -35,7 +35,7 @@ def test_overrides_reach_the_settings_and_the_env():
                    "task.train_options.schedule={weights.tilt: {start: 0, end: -0.1, frames: 100}}")
     s = env_settings(cfg)
     assert (s.object, s.num_envs, s.touch, s.prev_action, s.synergy, s.options["axis"]) == ("pen", 3, "boolean", True, "full20", "x")
-    assert s.train_options == {"goal_timeout": 50}  # the schedule is the loop's, not the env's
+    assert s.train_options == {"goal_timeout": 50, "start_turn_axis": None}  # the schedule is the loop's, not the env's
     train, evaluation = s.make(seed=0, training=True), s.make(seed=0)
     task = lambda env: next(t for t in env.transform if isinstance(t, RotateTask))  # noqa: E731
     assert task(train).goal_timeout == 50 and task(evaluation).goal_timeout is None

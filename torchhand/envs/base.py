@@ -17,6 +17,7 @@ def make_base_env(
     backend: str = "native",
     seed: int | None = None,
     touch: str = "continuous",
+    touch_threshold: float = 0.0,
     num_envs: int | None = None,
     num_threads: int | None = None,
     randomize_position: bool = False,
@@ -44,7 +45,10 @@ def make_base_env(
             :mod:`torchhand.envs.warp_backend`). All give the same keys and specs; native and gym
             the same trajectories bit for bit, warp to a float32 tolerance (docs/scaling.md).
         seed: seeds the env's generator; the same seed and actions give the same trajectory.
-        touch: ``"continuous"`` (raw sensordata), ``"boolean"`` (reading > 0) or ``"log"`` (log(1+x)).
+        touch: ``"continuous"`` (raw sensordata), ``"boolean"`` (reading > ``touch_threshold``) or ``"log"`` (log(1+x)).
+        touch_threshold: the reading (sensordata units) a boolean touch sensor must exceed to read 1;
+            0 (the thesis, gymnasium-robotics' boolean sensors): any contact. A small threshold
+            (Yin et al.'s 0.01) ignores grazing contacts.
         num_envs: hands in the batch (native and warp backends; ``batch_size=[num_envs]``); ``None``:
             one hand, ``batch_size=[]``.
         num_threads: rollout threads of the native backend (default: up to one per core).
@@ -69,6 +73,10 @@ def make_base_env(
     check_choice("object", object, OBJECTS)
     check_choice("backend", backend, BACKENDS)
     check_choice("touch mode", touch, TOUCH_MODES)
+    if isinstance(touch_threshold, bool) or not isinstance(touch_threshold, (int, float)) or not touch_threshold >= 0:
+        raise ValueError(f"touch_threshold={touch_threshold!r}: a reading >= 0 (0: any contact, the thesis)")
+    if touch_threshold and touch != "boolean":
+        raise ValueError(f"touch_threshold={touch_threshold!r} binarizes touch: use it with touch='boolean' (this env: touch={touch!r})")
     if not isinstance(max_steps, int) or isinstance(max_steps, bool) or max_steps < 1:
         raise ValueError(f"max_steps={max_steps!r} must be a positive integer (env steps per episode)")
     reset_options = ResetOptions(
@@ -83,19 +91,22 @@ def make_base_env(
             raise ValueError(f"num_envs={num_envs}: the gym backend steps one hand; use backend='native' for a batch")
         from torchhand.envs.gym_backend import HandObservation, make_gym_env
 
-        raw, hand = make_gym_env(object, touch, reset_options, device=device)
-        env = HandEnv(raw, Compose(HandObservation(hand), StepCounter(max_steps)), hand=hand)
+        raw, hand = make_gym_env(object, touch, reset_options, device=device, touch_threshold=touch_threshold)
+        observe = HandObservation(hand, touch_threshold=touch_threshold if touch == "boolean" and touch_threshold else None)
+        env = HandEnv(raw, Compose(observe, StepCounter(max_steps)), hand=hand)
     elif backend == "warp":
         if num_threads is not None:
             raise ValueError(f"num_threads={num_threads!r} sets the native backend's rollout threads; the warp backend has none (leave it None)")
         from torchhand.envs.warp_backend import WarpHandEnv
 
-        raw = WarpHandEnv(object, num_envs=num_envs, touch=touch, reset_options=reset_options, device=device)
+        raw = WarpHandEnv(object, num_envs=num_envs, touch=touch, reset_options=reset_options, device=device,
+                          touch_threshold=touch_threshold)
         env = HandEnv(raw, Compose(StepCounter(max_steps)), hand=raw.hand)
     else:
         from torchhand.envs.native_backend import NativeHandEnv
 
-        raw = NativeHandEnv(object, num_envs=num_envs, num_threads=num_threads, touch=touch, reset_options=reset_options, device=device)
+        raw = NativeHandEnv(object, num_envs=num_envs, num_threads=num_threads, touch=touch, reset_options=reset_options,
+                            device=device, touch_threshold=touch_threshold)
         env = HandEnv(raw, Compose(StepCounter(max_steps)), hand=raw.hand)
     env.reset_options = reset_options
     if seed is not None:

@@ -117,9 +117,12 @@ class HandObservation(Transform):
 
     RAW = ("observation", "achieved_goal", "desired_goal", REST_CTRL_OBS, SIM_RESET_OBS)
 
-    def __init__(self, hand: HandModel):
+    def __init__(self, hand: HandModel, touch_threshold: float | None = None):
         super().__init__(in_keys=["observation", REST_CTRL_OBS, SIM_RESET_OBS], out_keys=[*hand.observation_widths, keys.SIM_RESET])
         self.hand = hand
+        # gymnasium-robotics' boolean touch is ``reading > 0``; another threshold is applied here to
+        # the continuous readings (make_gym_env then builds the continuous env)
+        self.touch_threshold = touch_threshold
         self.register_buffer("_act_joint", torch.as_tensor(hand.actuator_joint))
         # float64, as the physics: both backends compute actuator_pos identically, then cast.
         self.register_buffer("_center", torch.as_tensor(hand.ctrl_center, dtype=torch.float64))
@@ -136,6 +139,8 @@ class HandObservation(Transform):
         widths = self.hand.observation_widths
         sizes = [widths[k] for k in (keys.JOINT_POS, keys.JOINT_VEL, keys.OBJECT_VEL, keys.OBJECT_POSE, keys.TOUCH)]
         jpos, jvel, ovel, opose, touch = obs.split(sizes, dim=-1)
+        if self.touch_threshold is not None:
+            touch = (touch > self.touch_threshold).to(touch.dtype)
         act_pos = (jpos[..., self._act_joint] - self._center) / self._half
         rest = next_tensordict.get(REST_CTRL_OBS)
         sim_reset = next_tensordict.get(SIM_RESET_OBS) > 0.5
@@ -176,8 +181,12 @@ class HandObservation(Transform):
         return observation_spec
 
 
-def make_gym_env(object: str, touch: str, reset_options: ResetOptions, device="cpu") -> tuple[EnvBase, HandModel]:
-    """The wrapped gymnasium-robotics env (no transforms) and its :class:`HandModel`."""
+def make_gym_env(object: str, touch: str, reset_options: ResetOptions, device="cpu", touch_threshold: float = 0.0
+                 ) -> tuple[EnvBase, HandModel]:
+    """The wrapped gymnasium-robotics env (no transforms) and its :class:`HandModel`; boolean touch
+    at a threshold above 0 reads the continuous env (:class:`HandObservation` binarizes it)."""
+    if touch == "boolean" and touch_threshold > 0:
+        touch = "continuous"
     spec_kwargs = dict(gym.spec(gym_id(object, touch)).kwargs)
     spec_kwargs["touch_get_obs"] = TOUCH_MODES[touch][1]
     env = _env_class(object)(torchhand_object=object, reset_options=reset_options, **spec_kwargs)

@@ -99,13 +99,14 @@ class NativeHandEnv(EnvBase):
         touch: str = "continuous",
         reset_options: ResetOptions = ResetOptions(),  # noqa: B008 - frozen: one shared default is safe
         device="cpu",
+        touch_threshold: float = 0.0,
     ):
         if num_envs is not None and (not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1):
             raise ValueError(f"num_envs={num_envs!r} must be a positive integer (or None for one unbatched hand)")
         super().__init__(batch_size=torch.Size([] if num_envs is None else [num_envs]), device=device)
         num_envs = 1 if num_envs is None else num_envs
         self.hand = hand = hand_model(object)
-        self.touch_mode = touch
+        self.touch_mode, self.touch_threshold = touch, float(touch_threshold)
         self.reset_options = reset_options
         self.num_envs = num_envs
         self.num_threads = num_threads or max(1, min(num_envs, os.cpu_count() or 1))
@@ -134,7 +135,7 @@ class NativeHandEnv(EnvBase):
         raw = sensordata[:, self.hand.touch_adr]
         mode = TOUCH_MODES[self.touch_mode][1]
         if mode == "boolean":
-            return (raw > 0.0).astype(np.float64)
+            return (raw > self.touch_threshold).astype(np.float64)
         if mode == "log":
             return np.log(raw + 1.0)
         return raw

@@ -163,6 +163,7 @@ class WarpHandEnv(EnvBase):
         njmax: int = NJMAX,
         graph: bool | None = None,
         deterministic: bool = False,
+        touch_threshold: float = 0.0,
     ):
         if num_envs is not None and (not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1):
             raise ValueError(f"num_envs={num_envs!r} must be a positive integer (or None for one unbatched hand)")
@@ -173,7 +174,7 @@ class WarpHandEnv(EnvBase):
         self._wp_device = wp_device
         num_envs = 1 if num_envs is None else num_envs
         self.hand = hand = hand_model(object)
-        self.touch_mode = touch
+        self.touch_mode, self.touch_threshold = touch, float(touch_threshold)
         self.reset_options = reset_options
         self.num_envs = num_envs
         self.use_graph = True if graph is None else bool(graph)
@@ -227,7 +228,7 @@ class WarpHandEnv(EnvBase):
         raw = sensordata[:, self._touch_adr]
         mode = TOUCH_MODES[self.touch_mode][1]
         if mode == "boolean":
-            return (raw > 0.0).to(torch.float32)
+            return (raw > self.touch_threshold).to(torch.float32)
         if mode == "log":
             return torch.log(raw.to(torch.float64) + 1.0)
         return raw

@@ -83,6 +83,7 @@ class EnvSettings:
     max_delta: float = 0.1
     backend: str = "native"
     touch: str = "continuous"
+    touch_threshold: float = 0.0
     prev_action: bool = False
     joint_history: int = 1
     num_envs: int | None = 32
@@ -127,6 +128,7 @@ class EnvSettings:
                 max_delta=self.max_delta,
                 backend=self.backend,
                 touch=self.touch,
+                touch_threshold=float(self.touch_threshold),
                 prev_action=bool(self.prev_action),
                 joint_history=int(self.joint_history),
                 num_envs=num_envs,
@@ -234,6 +236,7 @@ def env_settings(cfg: DictConfig) -> EnvSettings:
         max_delta=env.max_delta,
         backend=env.backend,
         touch=env.touch,
+        touch_threshold=float(env.get("touch_threshold", 0.0) or 0.0),
         prev_action=bool(env.get("prev_action", False)),
         joint_history=int(env.get("joint_history", 1)),
         num_envs=env.get("num_envs", None),

@@ -176,6 +176,7 @@ RULES: dict[str, Rule] = {
     "algo.loss.top_quantiles_to_drop_per_net": _int("TQC: top quantiles dropped per Q network in the target", 2, 0),
     "env.joint_history": _int("steps of joint angles in the state", 3, 1),
     "env.prev_action": _bool("the last step's targets in the state"),
+    "env.touch_threshold": _num("the reading a boolean touch sensor must exceed", 0.01, 0),
     "synergy.num_synergies": _int("synergy inputs", 6, 1, nullable=True),
     "task.options.max_steps": _int("steps per episode", 100, 1),
     "fm.enabled": _bool("feed the policy the forward model's latent"),

@@ -1,6 +1,7 @@
 control: delta                     # delta (thesis) or absolute
 max_delta: 0.1
 touch: continuous                  # continuous, boolean or log
+touch_threshold: 0.0               # boolean touch reads 1 above this reading (0: any contact, the thesis; 0.01: Yin et al.'s)
 prev_action: false                 # the last step's 20 targets in the state (applied_action)
 joint_history: 1                   # steps of joint angles in the state (1: now, eq. 3.3; 3: HORA's)
 actor_obs: null                    # entries of the state the actor alone reads (the critic: all of it), e.g. [touch,touch_prev,joint_pos,joint_vel,goal_quat]

@@ -13,7 +13,7 @@ defaults:
 plan:
   name: rotate_inputs
   kind: runs
-  description: "Rotate about z on the cube, the goal-free spin stage for 1.23M frames, with one input or start option at a time: the previous action, 3 frames of joint angles, binary touch, an actor without the object's pose and velocity (asymmetric actor-critic), random start headings about z."
+  description: "Rotate about z on the cube, the goal-free spin stage for 1.23M frames, with one input or start option at a time: the previous action, 3 frames of joint angles, binary touch above 0.01 N, an actor without the object's pose and velocity (asymmetric actor-critic), random start headings about z."
   runs:
     spin: [task=rotate, total_frames=1228800, task.options.weights.spin=1.0, task.options.weights.key_orientation=0,
            task.options.weights.goal=0, task.options.weights.drop=-100]
@@ -22,7 +22,8 @@ plan:
     joint_history3: [task=rotate, total_frames=1228800, task.options.weights.spin=1.0, task.options.weights.key_orientation=0,
                      task.options.weights.goal=0, task.options.weights.drop=-100, env.joint_history=3]
     touch_boolean: [task=rotate, total_frames=1228800, task.options.weights.spin=1.0, task.options.weights.key_orientation=0,
-                    task.options.weights.goal=0, task.options.weights.drop=-100, env.touch=boolean]
+                    task.options.weights.goal=0, task.options.weights.drop=-100, env.touch=boolean,
+                    env.touch_threshold=0.01]
     actor_proprio: [task=rotate, total_frames=1228800, task.options.weights.spin=1.0, task.options.weights.key_orientation=0,
                     task.options.weights.goal=0, task.options.weights.drop=-100,
                     "env.actor_obs=[touch,touch_prev,joint_pos,joint_vel,goal_quat]"]
