@@ -91,8 +91,10 @@ def make_base_env(
             raise ValueError(f"num_envs={num_envs}: the gym backend steps one hand; use backend='native' for a batch")
         from torchhand.envs.gym_backend import HandObservation, make_gym_env
 
-        raw, hand = make_gym_env(object, touch, reset_options, device=device, touch_threshold=touch_threshold)
-        observe = HandObservation(hand, touch_threshold=touch_threshold if touch == "boolean" and touch_threshold else None)
+        # gymnasium-robotics' boolean sensors read > 0 only: another threshold binarizes the continuous readings
+        threshold = touch_threshold if touch == "boolean" and touch_threshold else None
+        raw, hand = make_gym_env(object, "continuous" if threshold else touch, reset_options, device=device)
+        observe = HandObservation(hand, touch_threshold=threshold)
         env = HandEnv(raw, Compose(observe, StepCounter(max_steps)), hand=hand)
     elif backend == "warp":
         if num_threads is not None:

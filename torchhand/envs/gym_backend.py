@@ -121,7 +121,7 @@ class HandObservation(Transform):
         super().__init__(in_keys=["observation", REST_CTRL_OBS, SIM_RESET_OBS], out_keys=[*hand.observation_widths, keys.SIM_RESET])
         self.hand = hand
         # gymnasium-robotics' boolean touch is ``reading > 0``; another threshold is applied here to
-        # the continuous readings (make_gym_env then builds the continuous env)
+        # the continuous env's readings (make_base_env builds that env for it)
         self.touch_threshold = touch_threshold
         self.register_buffer("_act_joint", torch.as_tensor(hand.actuator_joint))
         # float64, as the physics: both backends compute actuator_pos identically, then cast.
@@ -181,12 +181,8 @@ class HandObservation(Transform):
         return observation_spec
 
 
-def make_gym_env(object: str, touch: str, reset_options: ResetOptions, device="cpu", touch_threshold: float = 0.0
-                 ) -> tuple[EnvBase, HandModel]:
-    """The wrapped gymnasium-robotics env (no transforms) and its :class:`HandModel`; boolean touch
-    at a threshold above 0 reads the continuous env (:class:`HandObservation` binarizes it)."""
-    if touch == "boolean" and touch_threshold > 0:
-        touch = "continuous"
+def make_gym_env(object: str, touch: str, reset_options: ResetOptions, device="cpu") -> tuple[EnvBase, HandModel]:
+    """The wrapped gymnasium-robotics env (no transforms) and its :class:`HandModel`."""
     spec_kwargs = dict(gym.spec(gym_id(object, touch)).kwargs)
     spec_kwargs["touch_get_obs"] = TOUCH_MODES[touch][1]
     env = _env_class(object)(torchhand_object=object, reset_options=reset_options, **spec_kwargs)
